@@ -7,8 +7,11 @@ normal ``n`` and the binormal ``b = t x n`` (right-handed, det +1).
 The frames are Bishop (parallel-transport, rotation-minimising) frames computed
 with the double-reflection method of Wang et al., "Computation of rotation
 minimizing frames", ACM TOG 27(1), 2008. Each step's rotation depends only on the
-curve, so all steps are built at once and chained with a parallel prefix product
-of quaternions: no Python loop over samples.
+curve, so all steps are built at once. The normal is carried as its angle from a
+reference normal ``u_i`` at each sample (any unit vector perpendicular to ``t_i``):
+a step adds the angle between ``u_i`` mirrored twice and ``u_{i+1}``, and a
+cumulative sum chains the steps: no Python loop over samples, and no product of
+rotations.
 """
 
 from __future__ import annotations
@@ -21,6 +24,25 @@ FloatArray = npt.NDArray[np.float64]
 # A chord or a tangent change this small relative to the curve's mean step is
 # treated as zero (a robot standing still, or a sampled straight line).
 _TINY = 1e-12
+
+
+def _columns(a: FloatArray) -> list[FloatArray]:
+    """Return the columns of ``a`` (m, 3) as three contiguous arrays (m,)."""
+    return [np.ascontiguousarray(a[:, k]) for k in range(3)]
+
+
+def _dot(a: list[FloatArray], b: list[FloatArray]) -> FloatArray:
+    """Row-wise dot products of column lists, summed as ``np.linalg.norm`` sums."""
+    return np.asarray(a[0] * b[0] + a[1] * b[1] + a[2] * b[2], dtype=np.float64)
+
+
+def _cross(a: list[FloatArray], b: list[FloatArray]) -> list[FloatArray]:
+    """Row-wise cross products of column lists."""
+    return [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 
 
 def arc_length(points: FloatArray) -> FloatArray:
@@ -36,8 +58,13 @@ def arc_length(points: FloatArray) -> FloatArray:
     u : array, shape (n_points,)
         ``u[0] = 0`` and ``u[i]`` the length of the polyline up to sample ``i``, [m].
     """
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    return np.concatenate(([0.0], np.cumsum(steps)))
+    # Coordinate by coordinate (a reduction over a trailing axis of 3 is slow),
+    # summed in the order of np.linalg.norm.
+    steps = [np.diff(points[:, k]) for k in range(3)]
+    u = np.empty(len(points))
+    u[0] = 0.0
+    np.cumsum(np.sqrt(_dot(steps, steps)), out=u[1:])
+    return u
 
 
 def tangents(points: FloatArray) -> FloatArray:
@@ -64,116 +91,79 @@ def tangents(points: FloatArray) -> FloatArray:
     h = u[-1] / (n - 1)
     ahead = np.minimum(np.searchsorted(u, u + h, side="left"), n - 1)
     behind = np.maximum(np.searchsorted(u, u - h, side="right") - 1, 0)
-    chords = points[ahead] - points[behind]
-    norms = np.linalg.norm(chords, axis=1)
+    chords = [points[ahead, k] - points[behind, k] for k in range(3)]
+    norms = np.sqrt(_dot(chords, chords))
     ok = norms > _TINY * max(u[-1], 1.0)
     if not ok.all():
         # A chord of zero length despite a positive window: the curve came back to
         # where it was. Borrow the nearest valid tangent.
         good = np.flatnonzero(ok)
         nearest = good[np.clip(np.searchsorted(good, np.arange(n)), 0, len(good) - 1)]
-        chords = chords[nearest]
+        chords = [c[nearest] for c in chords]
         norms = norms[nearest]
-    return chords / norms[:, None]
+    out = np.empty((n, 3))
+    for k in range(3):
+        out[:, k] = chords[k] / norms
+    return out
 
 
-def _any_perpendicular(v: FloatArray) -> FloatArray:
-    """Return unit vectors perpendicular to each row of ``v`` (shape (m, 3))."""
-    axis = np.zeros_like(v)
-    axis[np.arange(len(v)), np.argmin(np.abs(v), axis=1)] = 1.0
-    w = np.cross(v, axis)
-    return w / np.linalg.norm(w, axis=1, keepdims=True)
+def _any_perpendicular(v: list[FloatArray]) -> list[FloatArray]:
+    """Return unit vectors perpendicular to unit rows ``v`` (columns, each (m,)).
 
-
-def _dot(a: list[FloatArray], b: list[FloatArray]) -> FloatArray:
-    return np.asarray(a[0] * b[0] + a[1] * b[1] + a[2] * b[2], dtype=np.float64)
-
-
-def _reflection_pair(a: list[FloatArray], b: list[FloatArray]) -> FloatArray:
-    """Return the unit quaternions ``(w, x, y, z)`` (4, m) of ``H(b) H(a)``.
-
-    ``H(v) = I - 2 v v^T / v^T v`` reflects across the plane normal to ``v``; two
-    reflections make the rotation about ``a x b`` by twice the angle between
-    ``a`` and ``b``, the quaternion ``(a . b, a x b) / (|a| |b|)``.
+    ``v x e_k`` normalised, with ``e_k`` the world axis least aligned with the
+    row (the first of equals).
     """
-    q = np.empty((4, len(a[0])))
-    q[0] = _dot(a, b)
-    q[1] = a[1] * b[2] - a[2] * b[1]
-    q[2] = a[2] * b[0] - a[0] * b[2]
-    q[3] = a[0] * b[1] - a[1] * b[0]
-    q /= np.sqrt(_dot(a, a) * _dot(b, b))
-    return q
+    a = [np.abs(vk) for vk in v]
+    pick_x = (a[0] <= a[1]) & (a[0] <= a[2])
+    pick_y = ~pick_x & (a[1] <= a[2])
+    zero = np.zeros_like(v[0])
+    # v x e_x = (0, v_z, -v_y), v x e_y = (-v_z, 0, v_x), v x e_z = (v_y, -v_x, 0).
+    w = [
+        np.where(pick_x, zero, np.where(pick_y, -v[2], v[1])),
+        np.where(pick_x, v[2], np.where(pick_y, zero, -v[0])),
+        np.where(pick_x, -v[1], np.where(pick_y, v[0], zero)),
+    ]
+    length = np.sqrt(_dot(w, w))
+    return [wk / length for wk in w]
 
 
-def _step_rotations(points: FloatArray, t: FloatArray) -> FloatArray:
-    """Quaternions (4, n - 1) of the rotations ``frame_{i+1} = R_i frame_i``.
+def _reflect(u: list[FloatArray], v: list[FloatArray]) -> list[FloatArray]:
+    """Mirror rows ``u`` across the planes normal to rows ``v`` (columns, (m,))."""
+    s = 2.0 * _dot(u, v) / _dot(v, v)
+    return [uk - s * vk for uk, vk in zip(u, v, strict=True)]
 
+
+def _step_mirrors(
+    points: FloatArray, t: list[FloatArray]
+) -> tuple[list[FloatArray], list[FloatArray]]:
+    """Return the mirrors' normals ``v1, v2`` of each step (columns, each (n - 1,)).
+
+    ``frame_{i+1} = H(v2_i) H(v1_i) frame_i`` with ``H(v) = I - 2 v v^T / v^T v``.
     Double reflection (Wang et al. 2008): across the plane normal to the chord,
     then across the plane normal to the reflected tangent's gap to the next
-    tangent. Where either vector vanishes, the minimal rotation between the
-    tangents instead (a half turn about a perpendicular axis if they are
-    opposite).
+    tangent. Where either vector vanishes, the mirrors of the minimal rotation
+    between the tangents instead: ``t_i`` then ``t_i + t_{i+1}``, or, if the
+    tangents are opposite, a perpendicular of ``t_i`` then ``t_i`` (a half turn).
     """
     scale = max(float(np.abs(points).max()), 1.0)
-    t0 = [np.ascontiguousarray(t[:-1, k]) for k in range(3)]
-    t1 = [np.ascontiguousarray(t[1:, k]) for k in range(3)]
+    t0 = [tk[:-1] for tk in t]
+    t1 = [tk[1:] for tk in t]
     chords = [np.diff(points[:, k]) for k in range(3)]
     degenerate = _dot(chords, chords) < (_TINY * scale) ** 2
     v1 = [np.where(degenerate, a, c) for a, c in zip(t0, chords, strict=True)]
     along = 2.0 * _dot(v1, t0) / _dot(v1, v1)
     v2 = [b - (a - along * v) for a, b, v in zip(t0, t1, v1, strict=True)]
     degenerate |= _dot(v2, v2) < _TINY
-    q = _reflection_pair(v1, v2)
-    if degenerate.any():
-        a = t[:-1][degenerate]
-        s = a + t[1:][degenerate]
-        opposite = np.einsum("ij,ij->i", s, s) < _TINY
-        first = np.where(opposite[:, None], _any_perpendicular(a), a)
-        second = np.where(opposite[:, None], a, s)
-        q[:, degenerate] = _reflection_pair(list(first.T), list(second.T))
-    return q
-
-
-def _quaternion_products(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Hamilton products ``a b`` of quaternion columns ``(w, x, y, z)``, (4, m)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    out = np.empty(a.shape)
-    out[0] = aw * bw - ax * bx - ay * by - az * bz
-    out[1] = aw * bx + ax * bw + ay * bz - az * by
-    out[2] = aw * by - ax * bz + ay * bw + az * bx
-    out[3] = aw * bz + ax * by - ay * bx + az * bw
-    return out
-
-
-def _cumulative_products(steps: FloatArray) -> FloatArray:
-    """Return ``P_i = R_{i-1} ... R_0`` for ``i = 0..m`` as quaternions, (4, m + 1).
-
-    A Hillis-Steele scan over quaternions (4, m): ``log2(m)`` elementwise
-    products instead of ``m`` sequential matrix products.
-    """
-    acc = np.empty((4, steps.shape[1] + 1))
-    acc[:, 0] = (1.0, 0.0, 0.0, 0.0)
-    acc[:, 1:] = steps
-    body = acc[:, 1:]
-    shift = 1
-    while shift < body.shape[1]:
-        body[:, shift:] = _quaternion_products(body[:, shift:], body[:, :-shift])
-        shift *= 2
-    body /= np.sqrt(body[0] ** 2 + body[1] ** 2 + body[2] ** 2 + body[3] ** 2)
-    return acc
-
-
-def _rotate(q: FloatArray, v: FloatArray) -> list[FloatArray]:
-    """Rotate vector ``v`` (3,) by each unit quaternion column of ``q`` (4, m)."""
-    w, x, y, z = q
-    # v + 2 (w (u x v) + u x (u x v)) with u = (x, y, z).
-    cx, cy, cz = y * v[2] - z * v[1], z * v[0] - x * v[2], x * v[1] - y * v[0]
-    return [
-        v[0] + 2.0 * (w * cx + (y * cz - z * cy)),
-        v[1] + 2.0 * (w * cy + (z * cx - x * cz)),
-        v[2] + 2.0 * (w * cz + (x * cy - y * cx)),
-    ]
+    rows = np.flatnonzero(degenerate)
+    if len(rows):
+        a = [tk[rows] for tk in t0]
+        s = [ak + tk[rows] for ak, tk in zip(a, t1, strict=True)]
+        opposite = _dot(s, s) < _TINY
+        perpendicular = _any_perpendicular(a)
+        for k in range(3):
+            v1[k][rows] = np.where(opposite, perpendicular[k], a[k])
+            v2[k][rows] = np.where(opposite, a[k], s[k])
+    return v1, v2
 
 
 def rotation_minimizing_frames(
@@ -196,23 +186,30 @@ def rotation_minimizing_frames(
         Columns ``(t, n, b)``; orthonormal with det +1.
     """
     t = tangents(points)
+    tc = _columns(t)
+    u = _any_perpendicular(tc)
+    w = _cross(tc, u)
     if normal0 is None:
-        n0 = _any_perpendicular(t[:1])[0]
+        angle0 = 0.0
     else:
         n0 = normal0 - np.dot(normal0, t[0]) * t[0]
-        n0 = n0 / np.linalg.norm(n0)
-    normal = _rotate(_cumulative_products(_step_rotations(points, t)), n0)
-    tc = [np.ascontiguousarray(t[:, k]) for k in range(3)]
-    # Remove the round-off that the chained products accumulate.
-    along = _dot(normal, tc)
-    normal = [n - along * tk for n, tk in zip(normal, tc, strict=True)]
-    length = np.sqrt(_dot(normal, normal))
-    nx, ny, nz = (n / length for n in normal)
-    tx, ty, tz = tc
+        u0, w0 = (np.array([ak[0] for ak in a]) for a in (u, w))
+        angle0 = float(np.arctan2(n0 @ w0, n0 @ u0))
+    # u_i carried to sample i + 1 by the step's two mirrors, then its angle from
+    # u_{i+1} about t_{i+1}: the step's change of the normal's angle.
+    v1, v2 = _step_mirrors(points, tc)
+    carried = _reflect(_reflect([a[:-1] for a in u], v1), v2)
+    step = np.arctan2(
+        _dot(carried, [a[1:] for a in w]), _dot(carried, [a[1:] for a in u])
+    )
+    angle = np.empty(len(points))
+    angle[0] = angle0
+    np.cumsum(step, out=angle[1:])
+    angle[1:] += angle0
+    cos, sin = np.cos(angle), np.sin(angle)
     out = np.empty((len(points), 3, 3))
     out[:, :, 0] = t
-    out[:, 0, 1], out[:, 1, 1], out[:, 2, 1] = nx, ny, nz
-    out[:, 0, 2] = ty * nz - tz * ny
-    out[:, 1, 2] = tz * nx - tx * nz
-    out[:, 2, 2] = tx * ny - ty * nx
+    for k in range(3):
+        out[:, k, 1] = cos * u[k] + sin * w[k]
+        out[:, k, 2] = cos * w[k] - sin * u[k]
     return out

@@ -1,9 +1,10 @@
 """The fast encode paths against the slow ones they replaced, kept here.
 
 ``crossings`` (the nearest-section walk and the crossing search) must give the
-same bits as its former implementation, and ``frames`` the same frames to
-round-off (its rotations now come straight from quaternions). The former code
-is copied below unchanged, apart from names.
+same bits as its former implementation, ``frames`` the same arc lengths and
+tangents to the bit and the same frames to round-off (the normal is now carried
+as an angle; the former code chains rotations). The former code is copied
+below unchanged, apart from names.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ _TINY = 1e-12
 _WALK = 8
 _STRIDE = 16
 _BAND = 2
-tangents = frames.tangents
 
 HAVE_DATA = tlgc.data.paper_data_dir() is not None
 needs_data = pytest.mark.skipif(
@@ -30,6 +30,30 @@ needs_data = pytest.mark.skipif(
 
 
 # --- the former frames ----------------------------------------------------------
+
+
+def arc_length(points: FloatArray) -> FloatArray:
+    """Return the cumulative chord length along ``points``."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    return np.concatenate(([0.0], np.cumsum(steps)))
+
+
+def tangents(points: FloatArray) -> FloatArray:
+    """Return unit tangents that stay defined where the curve almost stops."""
+    u = arc_length(points)
+    n = len(points)
+    h = u[-1] / (n - 1)
+    ahead = np.minimum(np.searchsorted(u, u + h, side="left"), n - 1)
+    behind = np.maximum(np.searchsorted(u, u - h, side="right") - 1, 0)
+    chords = points[ahead] - points[behind]
+    norms = np.linalg.norm(chords, axis=1)
+    ok = norms > _TINY * max(u[-1], 1.0)
+    if not ok.all():
+        good = np.flatnonzero(ok)
+        nearest = good[np.clip(np.searchsorted(good, np.arange(n)), 0, len(good) - 1)]
+        chords = chords[nearest]
+        norms = norms[nearest]
+    return chords / norms[:, None]
 
 
 def _any_perpendicular(v: FloatArray) -> FloatArray:
@@ -519,6 +543,8 @@ def _curves() -> list[np.ndarray]:
 @pytest.mark.parametrize("case", range(10))
 def test_frames_are_the_former_ones_to_round_off(case):
     curve = _curves()[case]
+    np.testing.assert_array_equal(frames.arc_length(curve), arc_length(curve))
+    np.testing.assert_array_equal(frames.tangents(curve), tangents(curve))
     got = frames.rotation_minimizing_frames(curve)
     np.testing.assert_allclose(got, rotation_minimizing_frames(curve), atol=1e-13)
     normal0 = np.array([0.3, -1.0, 0.2])
