@@ -215,6 +215,7 @@ def synthetic_session(path: Path, seconds: float) -> int:
 
     import tlgc
     from schemas.base import to_wire
+    from schemas.orientation import Quaternion
     from schemas.robot import RobotState
     from schemas.skills import EncodeOptions, ModelReply, ModelUpdate, SkillInfo
     from schemas.world import Landmark, LandmarkSet, Obstacle, ObstacleSet, Sphere
@@ -267,7 +268,7 @@ def synthetic_session(path: Path, seconds: float) -> int:
                 positions=list(q),
                 velocities=list(np.cos(q)),
                 ee_position=(0.4 + 0.1 * q[0], 0.0, 0.3),
-                ee_orientation=(1.0, 0.0, 0.0, 0.0),
+                ee_orientation=Quaternion.identity(),
                 mode="executing" if executing else "idle",
                 goal_id="reach" if executing else "",
             )

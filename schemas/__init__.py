@@ -3,8 +3,10 @@
 ``schemas.base`` holds the message base and the codecs, ``schemas.topics`` the
 key expressions, ``schemas.registry`` which message travels where; the messages
 themselves are in ``skills`` (learner), ``world`` (perception), ``robot``
-(drivers), ``reproduction`` and ``system`` (errors, status). This package never
-imports ``tlgc`` or ``services``.
+(drivers), ``reproduction`` and ``system`` (errors, status); ``orientation``
+holds the quaternion they share (scalar-last ``(x, y, z, w)``) and ``fields``
+the field types (names, ids, times). This package never imports ``tlgc`` or
+``services``.
 
 ``import schemas`` loads nothing but this file: each public name below is
 imported from its module on first use (PEP 562), so a command that needs two
@@ -27,6 +29,7 @@ if TYPE_CHECKING:
         to_json,
         to_wire,
     )
+    from schemas.orientation import Quaternion
     from schemas.reproduction import Generalization, ReproduceReply, ReproduceRequest
     from schemas.robot import (
         CancelReply,
@@ -94,6 +97,7 @@ _HOMES: Final[dict[str, tuple[str, ...]]] = {
         "TeachResult",
         "Tracking",
     ),
+    "schemas.orientation": ("Quaternion",),
     "schemas.reproduction": ("Generalization", "ReproduceReply", "ReproduceRequest"),
     "schemas.skills": (
         "CorrectedDemo",
@@ -154,6 +158,7 @@ __all__ = [
     "Obstacle",
     "ObstacleSet",
     "PointCloud",
+    "Quaternion",
     "RefineTarget",
     "Refinement",
     "ReproduceReply",

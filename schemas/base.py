@@ -54,7 +54,6 @@ __all__ = [
     "Model",
     "Point3",
     "Points",
-    "Quaternion",
     "WireError",
     "WireFormat",
     "format_validation_error",
@@ -108,12 +107,16 @@ class Message(Model):
     """Base of every top-level message: a :class:`Model` with a schema version.
 
     Subclasses declare ``schema_version: Literal[N] = N``; the schema name is
-    ``tlgc.<ClassName>/v<N>``.
+    ``tlgc.<ClassName>/v<N>``. A payload of another version is refused
+    (``unsupported_version``); a class at version 2 or later says in
+    ``_earlier_versions`` what changed, and the refusal quotes it.
     """
 
     schema_version: Literal[1] = 1
 
     _schema_prefix: ClassVar[str] = "tlgc"
+    # What changed since an earlier version, told to a peer that still speaks it.
+    _earlier_versions: ClassVar[dict[int, str]] = {}
 
     @classmethod
     def wire_version(cls) -> int:
@@ -280,22 +283,6 @@ Point3: TypeAlias = tuple[float, float, float]
 """A 3-D point or vector, [m]; a fixed length validates the 3 for free."""
 
 
-def _unit_quaternion(
-    q: tuple[float, float, float, float],
-) -> tuple[float, float, float, float]:
-    norm = math.sqrt(sum(c * c for c in q))
-    if abs(norm - 1.0) > 1e-6:
-        raise ValueError(f"quaternion (w, x, y, z) must have norm 1, got {norm:.9g}")
-    return q
-
-
-Quaternion = Annotated[
-    tuple[float, float, float, float],
-    AfterValidator(_unit_quaternion),
-    Field(description="unit quaternion (w, x, y, z)"),
-]
-
-
 # --- codecs -----------------------------------------------------------------
 
 
@@ -380,9 +367,11 @@ def _check_version(cls: type[M], obj: object) -> None:
         )
     version = obj.get("schema_version", cls.wire_version())
     if version != cls.wire_version():
+        change = cls._earlier_versions.get(version) if type(version) is int else None
         raise WireError(
             f"{cls.schema_name()}: unsupported schema_version {version!r}; "
-            f"this side speaks {cls.wire_version()}",
+            f"this side speaks {cls.wire_version()}"
+            + (f" ({change})" if change else ""),
             code="unsupported_version",
         )
 

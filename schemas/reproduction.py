@@ -5,7 +5,10 @@ moved landmarks (:class:`Generalization`), clear of perceived obstacles, turned
 into a timed joint trajectory of one robot and, if asked, executed.
 
 Units as in :mod:`schemas.robot`: positions [m] in the world frame, joint
-positions [rad], times [s], stamps [ns] since the Unix epoch.
+positions [rad], times [s], stamps [ns] since the Unix epoch. A skill with
+orientation is reproduced as poses: its orientations are unit quaternions of
+the tool (``world_R_tool``), scalar-last ``(x, y, z, w)`` as ROS, Foxglove and
+scipy.
 """
 
 from __future__ import annotations
@@ -15,16 +18,9 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from schemas.base import Message, Model, Point3, Points
-from schemas.robot import (
-    Compliance,
-    DeadlineNs,
-    ExecuteResult,
-    ForceBump,
-    JointTrajectory,
-    NonNegative,
-    RobotName,
-    Times,
-)
+from schemas.fields import DeadlineNs, NonNegative, RobotName, Times
+from schemas.orientation import Quaternion, Quaternions
+from schemas.robot import Compliance, ExecuteResult, ForceBump, JointTrajectory
 from schemas.skills import SkillName
 from schemas.vocabulary import (
     Avoidance,
@@ -79,6 +75,11 @@ class ReproduceRequest(Message):
     robot : str
     start : (float, float, float), optional
         Default the robot's current end-effector position.
+    start_orientation : Quaternion, optional
+        The tool's orientation at the start (``world_R_tool``, scalar-last
+        ``(x, y, z, w)``), for a skill with orientation; default the skill's
+        mean orientation there. Outside the demonstrated spread it is refused
+        or clamped as ``outside`` says. A position-only skill refuses it.
     correspondence : {"polar", "demos"}
         How the start relates to the skill (:func:`tlgc.reproduce`): the
         paper's polar coordinates in the first section (the default), or the
@@ -122,6 +123,7 @@ class ReproduceRequest(Message):
     revision: Annotated[int, Field(ge=1)] | None = None
     robot: RobotName
     start: Point3 | None = None
+    start_orientation: Quaternion | None = None
     correspondence: Correspondence = "polar"
     strategy: Strategy = "fixed"
     eta_f: Annotated[float, Field(ge=0, le=1)] | None = None
@@ -154,6 +156,10 @@ class ReproduceReply(Message):
         The correspondence that ran.
     cartesian_path : Array, float (K, 3), [m]
         The reproduction (generalized, avoiding obstacles, corrected).
+    orientations : Array, float (K, 4), optional
+        The tool's orientation at each point of ``cartesian_path``
+        (``world_R_tool``, unit quaternions scalar-last ``(x, y, z, w)``);
+        present when the skill has orientation.
     path_times : Array, float (K,), [s]
         When ``trajectory`` passes each point of ``cartesian_path``.
     trajectory : JointTrajectory
@@ -194,6 +200,7 @@ class ReproduceReply(Message):
     start: Point3
     correspondence: Correspondence = "polar"
     cartesian_path: Points
+    orientations: Quaternions | None = None
     path_times: Times
     trajectory: JointTrajectory
     approach: JointTrajectory | None = None
@@ -219,5 +226,13 @@ class ReproduceReply(Message):
             raise ValueError(
                 f"cartesian_path has {self.cartesian_path.shape[0]} points but "
                 f"path_times {self.path_times.shape[0]} times"
+            )
+        if (
+            self.orientations is not None
+            and self.orientations.shape[0] != self.cartesian_path.shape[0]
+        ):
+            raise ValueError(
+                f"cartesian_path has {self.cartesian_path.shape[0]} points but "
+                f"orientations {self.orientations.shape[0]} quaternions"
             )
         return self

@@ -10,8 +10,9 @@ on a :class:`CancelRequest`, and records kinesthetic demonstrations
 
 Units: positions [m] in the world frame, joint positions [rad], velocities
 [rad/s], accelerations [rad/s^2], forces [N], times [s] (trajectory times from
-the start of the motion), stamps [ns] since the Unix epoch. Quaternions are
-``(w, x, y, z)``.
+the start of the motion), stamps [ns] since the Unix epoch. Orientations are
+named unit quaternions, scalar-last ``(x, y, z, w)``
+(:class:`schemas.orientation.Quaternion`), as ROS, Foxglove and scipy.
 """
 
 from __future__ import annotations
@@ -19,62 +20,33 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Annotated, Literal, TypeAlias
+from typing import Annotated, ClassVar, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
 from pydantic import AfterValidator, Field, model_validator
 
-from schemas.base import Array, Message, Model, Point3, Points, Quaternion, shaped
+from schemas.base import Array, Message, Model, Point3, Points
+from schemas.fields import (
+    DeadlineNs,
+    GoalId,
+    JointName,
+    Matrix,
+    NonNegative,
+    Positive,
+    RobotName,
+    Times,
+)
+from schemas.orientation import Quaternion
 from schemas.result_codes import ErrorCode, ErrorCoded, ResultCode
 from schemas.skills import SkillName
 
 MAX_JOINTS = 32
 
 
-RobotName = Annotated[
-    str,
-    Field(
-        pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,31}$",
-        description="robot instance, e.g. 'sawyer' or 'jaco' (a key-expression chunk)",
-    ),
-]
-
-
-GoalId = Annotated[
-    str,
-    Field(
-        pattern=r"^[A-Za-z0-9_.:-]{0,64}$",
-        description="client-chosen id of a goal, echoed in states and results",
-    ),
-]
-
-
-JointName = Annotated[str, Field(min_length=1, max_length=128)]
-
-
-Times = Annotated[
-    Array, shaped((None,)), Field(description="float array, shape (n,), [s]")
-]
-
-
-Matrix = Annotated[
-    Array, shaped((None, None)), Field(description="float array, shape (n, ndof)")
-]
-
-
-NonNegative = Annotated[float, Field(ge=0)]
-
-
-DeadlineNs = Annotated[int, Field(ge=0, description="wall clock, [ns], Unix epoch")]
-
-
 def deadline_after(timeout_s: float) -> int:
     """Return the deadline [ns] of a goal whose client waits ``timeout_s`` [s]."""
     return time.time_ns() + int(timeout_s * 1e9)
-
-
-Positive = Annotated[float, Field(gt=0)]
 
 
 RobotMode: TypeAlias = Literal["idle", "executing", "stopping", "teaching"]
@@ -361,6 +333,11 @@ class CancelReply(Message):
 class RobotState(Message):
     """The state of one arm, published at 100 Hz of simulated time.
 
+    Version 2 carries ``ee_orientation`` as a named quaternion
+    ``{"x", "y", "z", "w"}``, scalar-last as ROS, Foxglove and scipy; version 1
+    carried it as an unnamed ``(w, x, y, z)`` list, scalar first, and is
+    refused (``unsupported_version``) rather than read in the wrong order.
+
     Attributes
     ----------
     robot : str
@@ -376,8 +353,8 @@ class RobotState(Message):
         JointState's ``effort``); absent when the driver does not know them.
     ee_position : (float, float, float)
         [m].
-    ee_orientation : (float, float, float, float)
-        Unit quaternion (w, x, y, z).
+    ee_orientation : Quaternion
+        ``world_R_ee`` as a unit quaternion, scalar-last ``(x, y, z, w)``.
     mode : {"idle", "executing", "stopping", "teaching"}
     goal_id : str
         The goal being executed (empty when idle).
@@ -391,7 +368,7 @@ class RobotState(Message):
         Counts the states of one driver process from 0 (for gap counts).
     """
 
-    schema_version: Literal[1] = 1
+    schema_version: Literal[2] = 2  # type: ignore[assignment]
     robot: RobotName
     stamp_ns: Annotated[int, Field(ge=0)]
     sim_time: NonNegative
@@ -407,6 +384,12 @@ class RobotState(Message):
     tracking_error: NonNegative = 0.0
     time_scale: Positive = 1.0
     seq: Annotated[int, Field(ge=0)] | None = None
+
+    _earlier_versions: ClassVar[dict[int, str]] = {
+        1: "version 1 carried ee_orientation as an unnamed (w, x, y, z) list; "
+        "version 2 carries a named {x, y, z, w}, scalar-last as ROS, Foxglove "
+        "and scipy"
+    }
 
     @model_validator(mode="after")
     def _check_effort(self) -> RobotState:

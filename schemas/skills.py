@@ -3,7 +3,9 @@
 A skill is a named generalized cylinder with numbered revisions (1, 2, ...).
 Learning a name again, or refining it, adds a revision; deleting removes every
 revision. Points are rows in [m], world frame; time stamps in [ns] since the
-Unix epoch (the clock of MCAP ``log_time``).
+Unix epoch (the clock of MCAP ``log_time``). Orientations are unit quaternions,
+scalar-last ``(x, y, z, w)`` as ROS, Foxglove and scipy, one row per point
+(:data:`schemas.orientation.Quaternions`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from typing import TYPE_CHECKING, Annotated, Literal, TypeAlias
 from pydantic import Field, model_validator
 
 from schemas.base import Array, Message, Model, Points, shaped
+from schemas.fields import Times
+from schemas.orientation import Quaternions
 from schemas.vocabulary import Alignment, Profile, SectionKind
 
 if TYPE_CHECKING:  # numpy is imported where arrays are built, not with the messages
@@ -49,12 +53,6 @@ SkillName = Annotated[
 ]
 Revision = Annotated[int, Field(ge=1, description="revision number, from 1")]
 StampNs = Annotated[int, Field(ge=0, description="time since the Unix epoch, [ns]")]
-Times = Annotated[
-    Array,
-    shaped((None,)),
-    Field(description="float array, shape (n,): time stamps, [s]"),
-]
-
 RequestId = Annotated[
     str,
     Field(
@@ -113,6 +111,10 @@ class LearnRequest(Message):
         The demonstrations; lengths may differ.
     times : list of Array, each float (n_i,), [s], optional
         Time stamps of each demonstration, strictly increasing.
+    orientations : list of Array, each float (n_i, 4), optional
+        The tool's orientation (``world_R_tool``) at each point of each
+        demonstration, unit quaternions scalar-last ``(x, y, z, w)``; one per
+        demonstration, or None for a position-only skill.
     options : EncodeOptions
     request_id : str, optional
         Client-generated id; the learner answers a repeat with the first outcome.
@@ -122,6 +124,7 @@ class LearnRequest(Message):
     name: SkillName
     demos: list[Points] = Field(min_length=1, max_length=MAX_DEMOS)
     times: list[Times] | None = Field(default=None, max_length=MAX_DEMOS)
+    orientations: list[Quaternions] | None = Field(default=None, max_length=MAX_DEMOS)
     options: EncodeOptions = EncodeOptions()
     request_id: RequestId | None = None
 
@@ -132,6 +135,7 @@ class LearnRequest(Message):
         demos: Sequence[npt.ArrayLike],
         *,
         times: Sequence[npt.ArrayLike] | None = None,
+        orientations: Sequence[npt.ArrayLike] | None = None,
         options: EncodeOptions | None = None,
         request_id: str | None = None,
     ) -> LearnRequest:
@@ -142,6 +146,8 @@ class LearnRequest(Message):
         name : str
         demos : sequence of array-like (n_i, 3), [m]
         times : sequence of array-like (n_i,), [s], optional
+        orientations : sequence of array-like (n_i, 4), optional
+            Unit quaternions, scalar-last ``(x, y, z, w)``.
         options : EncodeOptions, optional
         request_id : str, optional
         """
@@ -154,6 +160,7 @@ class LearnRequest(Message):
             name=name,
             demos=arrays(demos),
             times=arrays(times) if times is not None else None,
+            orientations=arrays(orientations) if orientations is not None else None,
             options=options or EncodeOptions(),
             request_id=request_id,
         )
@@ -166,20 +173,30 @@ class LearnRequest(Message):
         """Return the time stamps as read-only arrays, (n_i,) each, or None."""
         return [a.to_numpy() for a in self.times] if self.times is not None else None
 
+    def orientation_arrays(self) -> list[npt.NDArray[np.float64]] | None:
+        """Return the orientations as read-only arrays, (n_i, 4) each, or None."""
+        if self.orientations is None:
+            return None
+        return [a.to_numpy() for a in self.orientations]
+
     @model_validator(mode="after")
-    def _check_times(self) -> LearnRequest:
-        if self.times is None:
-            return self
-        if len(self.times) != len(self.demos):
-            raise ValueError(
-                f"times has {len(self.times)} entries, demos {len(self.demos)}"
-            )
-        for i, (t, d) in enumerate(zip(self.times, self.demos, strict=True)):
-            if t.shape[0] != d.shape[0]:
+    def _check_lengths(self) -> LearnRequest:
+        for field, per_demo, unit in (
+            ("times", self.times, "stamps"),
+            ("orientations", self.orientations, "quaternions"),
+        ):
+            if per_demo is None:
+                continue
+            if len(per_demo) != len(self.demos):
                 raise ValueError(
-                    f"times[{i}] has {t.shape[0]} stamps, "
-                    f"demos[{i}] {d.shape[0]} points"
+                    f"{field} has {len(per_demo)} entries, demos {len(self.demos)}"
                 )
+            for i, (a, d) in enumerate(zip(per_demo, self.demos, strict=True)):
+                if a.shape[0] != d.shape[0]:
+                    raise ValueError(
+                        f"{field}[{i}] has {a.shape[0]} {unit}, "
+                        f"demos[{i}] {d.shape[0]} points"
+                    )
         return self
 
 
@@ -199,6 +216,9 @@ class SkillInfo(Model):
         Directrix points ``K`` (the length of a reproduction).
     n_corrections : int
         Correction pairs kept beside the model.
+    has_orientation : bool
+        The model holds the tool's orientation: its reproductions are poses
+        (positions and orientations), not positions only.
     options : EncodeOptions
         The options the skill was learnt with.
     model_sha256 : str
@@ -214,6 +234,7 @@ class SkillInfo(Model):
     n_demos: Annotated[int, Field(ge=0)]
     n_points: Annotated[int, Field(ge=0)]
     n_corrections: Annotated[int, Field(ge=0)] = 0
+    has_orientation: bool = False
     options: EncodeOptions
     model_sha256: Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]
     model_size: Annotated[int, Field(ge=0)]
@@ -306,6 +327,10 @@ class CylinderGeometry(Model):
     frames : Array, float (K, 3, 3)
         ``world_R_frame``; columns are the tangent, normal and binormal.
     arc_length : Array, float (K,), [m]
+    orientations : Array, float (K, 4), optional
+        The model's mean orientation of the tool at each directrix point,
+        ``world_R_tool`` as unit quaternions scalar-last ``(x, y, z, w)``;
+        present when the skill has orientation.
     """
 
     directrix: Points
@@ -315,6 +340,7 @@ class CylinderGeometry(Model):
     arc_length: Annotated[
         Array, shaped((None,)), Field(description="float array, shape (K,), [m]")
     ]
+    orientations: Quaternions | None = None
 
     @model_validator(mode="after")
     def _check_lengths(self) -> CylinderGeometry:
@@ -323,6 +349,10 @@ class CylinderGeometry(Model):
             raise ValueError(
                 f"directrix has {k} points, frames {self.frames.shape[0]}, "
                 f"arc_length {self.arc_length.shape[0]}"
+            )
+        if self.orientations is not None and self.orientations.shape[0] != k:
+            raise ValueError(
+                f"directrix has {k} points, orientations {self.orientations.shape[0]}"
             )
         return self
 

@@ -3,16 +3,19 @@
 Obstacles are spheres, or point clouds that the consumer bounds itself (paper §7
 uses a bounding sphere). Landmarks are named points, optionally with an
 orientation, used to generalise a skill to a new scene (paper §4.3). Positions
-in [m] in the frame ``frame_id``; quaternions ``(w, x, y, z)``.
+in [m] in the frame ``frame_id``; orientations are named unit quaternions,
+scalar-last ``(x, y, z, w)`` (:class:`schemas.orientation.Quaternion`), as ROS,
+Foxglove and scipy.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, TypeAlias
+from typing import Annotated, ClassVar, Literal, TypeAlias
 
 from pydantic import Field, model_validator
 
-from schemas.base import Message, Model, Point3, Points, Quaternion
+from schemas.base import Message, Model, Point3, Points
+from schemas.orientation import Quaternion
 
 __all__ = [
     "MAX_CLOUD_POINTS",
@@ -112,7 +115,17 @@ class ObstacleSet(Message):
 
 
 class Landmark(Model):
-    """A named point of the scene, optionally with an orientation."""
+    """A named point of the scene, optionally with an orientation.
+
+    Attributes
+    ----------
+    name : str
+    position : (float, float, float)
+        [m], in the set's ``frame_id``.
+    orientation : Quaternion, optional
+        ``frame_R_landmark``, scalar-last ``(x, y, z, w)``; generalization uses
+        the positions only.
+    """
 
     name: EntityName
     position: Point3
@@ -120,14 +133,26 @@ class Landmark(Model):
 
 
 class LandmarkSet(Message):
-    """Every landmark perceived at one instant; fields as :class:`ObstacleSet`."""
+    """Every landmark perceived at one instant; fields as :class:`ObstacleSet`.
 
-    schema_version: Literal[1] = 1
+    Version 2 carries each ``orientation`` as a named quaternion
+    ``{"x", "y", "z", "w"}``, scalar-last as ROS, Foxglove and scipy; version 1
+    carried an unnamed ``(w, x, y, z)`` list and is refused
+    (``unsupported_version``).
+    """
+
+    schema_version: Literal[2] = 2  # type: ignore[assignment]
     stamp_ns: Annotated[int, Field(ge=0)]
     seq: Annotated[int, Field(ge=0)]
     frame_id: str = "world"
     source: str = ""
     landmarks: list[Landmark] = Field(default_factory=list, max_length=MAX_LANDMARKS)
+
+    _earlier_versions: ClassVar[dict[int, str]] = {
+        1: "version 1 carried a landmark's orientation as an unnamed (w, x, y, z) "
+        "list; version 2 carries a named {x, y, z, w}, scalar-last as ROS, "
+        "Foxglove and scipy"
+    }
 
     @model_validator(mode="after")
     def _check_names(self) -> LandmarkSet:

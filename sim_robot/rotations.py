@@ -10,18 +10,30 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 
 
-def quaternion_wxyz(rotation: FloatArray) -> tuple[float, float, float, float]:
-    """Return the unit quaternion (w, x, y, z) of a rotation matrix (Shepperd)."""
+def quaternion_xyzw(rotation: FloatArray) -> tuple[float, float, float, float]:
+    """Return the unit quaternion of a rotation matrix, scalar last (Shepperd).
+
+    Parameters
+    ----------
+    rotation : ndarray, shape (3, 3)
+        A rotation matrix (``world_R_ee`` for an end effector).
+
+    Returns
+    -------
+    (float, float, float, float)
+        ``(x, y, z, w)``, scalar last as ROS, Foxglove and scipy, with
+        ``w >= 0`` (of ``q`` and ``-q``, the one rotation they both are).
+    """
     # On Python floats: indexing a numpy matrix costs about 0.2 µs per element.
     m = rotation.tolist()
     trace = m[0][0] + m[1][1] + m[2][2]
     if trace > 0.0:
         s = 2.0 * math.sqrt(trace + 1.0)
         q = (
-            0.25 * s,
             (m[2][1] - m[1][2]) / s,
             (m[0][2] - m[2][0]) / s,
             (m[1][0] - m[0][1]) / s,
+            0.25 * s,
         )
     else:
         diag = (m[0][0], m[1][1], m[2][2])
@@ -32,7 +44,7 @@ def quaternion_wxyz(rotation: FloatArray) -> tuple[float, float, float, float]:
         v[i] = 0.25 * s
         v[j] = (m[j][i] + m[i][j]) / s
         v[k] = (m[k][i] + m[i][k]) / s
-        q = ((m[k][j] - m[j][k]) / s, v[0], v[1], v[2])
+        q = (v[0], v[1], v[2], (m[k][j] - m[j][k]) / s)
     norm = math.sqrt(sum(c * c for c in q))
-    w, x, y, z = (c / norm for c in q)
-    return (w, x, y, z) if w >= 0.0 else (-w, -x, -y, -z)
+    x, y, z, w = (c / norm for c in q)
+    return (x, y, z, w) if w >= 0.0 else (-x, -y, -z, -w)

@@ -9,7 +9,8 @@ from typing import Annotated, Final, Literal, TypeAlias
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
-from schemas.base import Array, Model, Point3, Quaternion, format_validation_error
+from schemas.base import Array, Model, Point3, format_validation_error
+from schemas.orientation import Quaternion
 from schemas.world import (
     Landmark,
     Obstacle,

@@ -170,10 +170,16 @@ def _iso(ns: int) -> str:
 _SKILL_SCHEMA: Final = ModelUpdate.schema_name()
 
 
-_STATE_SCHEMA: Final = RobotState.schema_name()
+# Recordings made before version 2 (orientations as (w, x, y, z) lists) count the
+# same: the fields read here (robot, mode, goal_id, seq) did not change.
+_STATE_SCHEMAS: Final = (RobotState.schema_name(), "tlgc.RobotState/v1")
 
 
-_WORLD_SCHEMAS: Final = (ObstacleSet.schema_name(), LandmarkSet.schema_name())
+_WORLD_SCHEMAS: Final = (
+    ObstacleSet.schema_name(),
+    LandmarkSet.schema_name(),
+    "tlgc.LandmarkSet/v1",
+)
 
 
 _ROBOT: Final = re.compile(rb'"robot"\s*:\s*"([A-Za-z0-9_.-]+)"')
@@ -183,7 +189,7 @@ def _wanted(channel: Channel, schema: Schema | None) -> bool:
     """Tell whether ``summarize`` reads this channel's messages."""
     return (
         schema is not None
-        and schema.name in (_SKILL_SCHEMA, _STATE_SCHEMA, *_WORLD_SCHEMAS)
+        and schema.name in (_SKILL_SCHEMA, *_STATE_SCHEMAS, *_WORLD_SCHEMAS)
         and channel.message_encoding == "json"
     )
 
@@ -379,7 +385,7 @@ def _read_events(
             sequences.feed_json(schema, message.data)
         else:
             sequences.feed_json(topics[message.channel_id], message.data)
-        if schema == _STATE_SCHEMA:
+        if schema in _STATE_SCHEMAS:
             executions.feed(message.data)
             continue
         if schema != _SKILL_SCHEMA:

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 import sim_robot
+from schemas.orientation import Quaternion
 from schemas.robot import ExecuteRequest, RobotState, TeachRequest
 from services.robot_driver.goals import GoalSpec, Reference, execute_spec, teach_spec
 from services.robot_driver.hand import Guide, guide_force
@@ -27,7 +28,7 @@ from sim_robot.dynamics import DEFAULT_DT
 from sim_robot.exceptions import TimingError
 from sim_robot.limits import limits_of
 from sim_robot.moves import stop_trajectory
-from sim_robot.rotations import quaternion_wxyz
+from sim_robot.rotations import quaternion_xyzw
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -118,7 +119,7 @@ class Arm:
             velocities=state.v.tolist(),
             effort=self.sim.last_tau.tolist(),
             ee_position=(float(pose[0, 3]), float(pose[1, 3]), float(pose[2, 3])),
-            ee_orientation=quaternion_wxyz(pose[:3, :3]),
+            ee_orientation=Quaternion.from_xyzw(quaternion_xyzw(pose[:3, :3])),
             mode=mode,
             goal_id=run.spec.goal_id if run else "",
             progress=run.fraction_done if run else 0.0,

@@ -233,7 +233,7 @@ def landmark_frames(msg: LandmarkSet) -> tuple[fg.FrameTransforms, fg.PosesInFra
     """
     transforms, poses = [], []
     for lm in msg.landmarks:
-        w, x, y, z = lm.orientation or (1.0, 0.0, 0.0, 0.0)
+        x, y, z, w = lm.orientation.xyzw if lm.orientation else (0.0, 0.0, 0.0, 1.0)
         quat = fg.Quaternion(x=x, y=y, z=z, w=w)
         px, py, pz = lm.position
         transforms.append(
@@ -289,7 +289,7 @@ def joint_states_from_robot(msg: RobotState) -> fg.JointStates:
 
 def end_effector_frame(msg: RobotState, frame_id: str = "world") -> fg.FrameTransforms:
     """Return the end effector of a robot state as the frame ``ROBOT/ee``."""
-    w, x, y, z = msg.ee_orientation
+    x, y, z, w = msg.ee_orientation.xyzw
     px, py, pz = msg.ee_position
     return fg.FrameTransforms(
         transforms=[

@@ -64,7 +64,7 @@ def test_point_clouds_hold_at_most_max_cloud_points() -> None:
 def test_a_million_landmarks_on_the_wire_give_a_short_error() -> None:
     item = {"name": "box", "position": [0.0, 0.0, 0.0]}
     payload = msgpack.packb(
-        {"schema_version": 1, "stamp_ns": 0, "seq": 0, "landmarks": [item] * 10**6}
+        {"schema_version": 2, "stamp_ns": 0, "seq": 0, "landmarks": [item] * 10**6}
     )
     with pytest.raises(WireError, match=f"at most {MAX_LANDMARKS} items") as err:
         from_wire(LandmarkSet, payload)

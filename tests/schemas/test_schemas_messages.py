@@ -24,6 +24,7 @@ from schemas import (
     Obstacle,
     ObstacleSet,
     PointCloud,
+    Quaternion,
     Refinement,
     ServiceStatus,
     SkillInfo,
@@ -39,6 +40,10 @@ from schemas.registry import MESSAGES
 from schemas.skills import CylinderGeometry
 
 POINTS = np.linspace((0.0, 0.0, 0.0), (1.0, 0.5, 0.2), 20)
+ANGLES = np.linspace(0.0, 1.0, 20)  # [rad], a turn about z
+QUATERNIONS = np.column_stack(
+    [np.zeros(20), np.zeros(20), np.sin(ANGLES / 2), np.cos(ANGLES / 2)]
+)
 INFO = SkillInfo(
     name="reach",
     revision=2,
@@ -47,6 +52,7 @@ INFO = SkillInfo(
     n_demos=5,
     n_points=20,
     n_corrections=1,
+    has_orientation=True,
     options=EncodeOptions(cross_section="circle", trim=(1, 2), margin=0.1),
     model_sha256="0" * 64,
     model_size=1234,
@@ -60,6 +66,7 @@ EXAMPLES: dict[type[Message], Message] = {
         "reach",
         [POINTS, POINTS[:15] + 0.01],
         times=[np.arange(20.0), np.arange(15.0)],
+        orientations=[np.tile((0.0, 0.0, 0.0, 1.0), (20, 1)), QUATERNIONS[:15]],
         options=EncodeOptions(cross_section="ellipse", alignment="dtw", n_points=30),
     ),
     LearnReply: LearnReply(info=INFO, encode_s=0.02),
@@ -74,6 +81,7 @@ EXAMPLES: dict[type[Message], Message] = {
             directrix=Array.from_numpy(POINTS),
             frames=Array.from_numpy(np.tile(np.eye(3), (20, 1, 1))),
             arc_length=Array.from_numpy(np.linspace(0, 1, 20)),
+            orientations=Array.from_numpy(QUATERNIONS),
         ),
     ),
     DeleteRequest: DeleteRequest(name="reach"),
@@ -96,7 +104,9 @@ EXAMPLES: dict[type[Message], Message] = {
         seq=3,
         landmarks=[
             Landmark(
-                name="box", position=(0.0, 1.0, 2.0), orientation=(1.0, 0.0, 0.0, 0.0)
+                name="box",
+                position=(0.0, 1.0, 2.0),
+                orientation=Quaternion(x=0.0, y=0.0, z=0.6, w=0.8),
             ),
             Landmark(name="object", position=(0.5, 0.5, 0.0)),
         ],
@@ -223,6 +233,10 @@ def test_empty_point_cloud_and_zero_radius_are_rejected() -> None:
         Sphere(center=(0, 0, 0), radius=0)
 
 
-def test_quaternions_must_be_unit() -> None:
-    with pytest.raises(ValidationError, match="norm 1"):
-        Landmark(name="box", position=(0, 0, 0), orientation=(1.0, 1.0, 0.0, 0.0))
+def test_landmark_quaternions_must_be_unit() -> None:
+    with pytest.raises(ValidationError, match=r"orientation\n.*norm 1"):
+        Landmark(
+            name="box",
+            position=(0, 0, 0),
+            orientation={"x": 1.0, "y": 1.0, "z": 0.0, "w": 0.0},  # type: ignore[arg-type]
+        )

@@ -8,6 +8,7 @@ from pydantic import ValidationError
 
 from schemas import topics
 from schemas.base import Array, Message, from_json, from_wire, to_json, to_wire
+from schemas.orientation import Quaternion
 from schemas.registry import MESSAGES, routes_for_key
 from schemas.reproduction import Generalization, ReproduceReply, ReproduceRequest
 from schemas.result_codes import ERROR_CODES, RESULT_CODES
@@ -75,7 +76,7 @@ ROBOT_EXAMPLES: dict[type[Message], Message] = {
         velocities=[0.0, 0.0],
         effort=[0.5, -2.25],
         ee_position=(0.5, 0.0, 0.3),
-        ee_orientation=(1.0, 0.0, 0.0, 0.0),
+        ee_orientation=Quaternion(x=0.0, y=0.6, z=0.0, w=0.8),
         mode="executing",
         goal_id="g1",
         progress=0.5,
@@ -90,6 +91,7 @@ ROBOT_EXAMPLES: dict[type[Message], Message] = {
         skill="reach",
         robot="jaco",
         start=(0.5, 0.0, 0.3),
+        start_orientation=Quaternion(x=1.0, y=0.0, z=0.0, w=0.0),
         generalize=Generalization(
             source=[Landmark(name="box", position=(0.6, 0.1, 0.2))]
         ),
@@ -103,6 +105,7 @@ ROBOT_EXAMPLES: dict[type[Message], Message] = {
         robot="jaco",
         start=(0.4, -0.1, 0.2),
         cartesian_path=Array.from_numpy(POINTS),
+        orientations=Array.from_numpy(np.tile((0.0, 0.0, 0.0, 1.0), (12, 1))),
         path_times=Array.from_numpy(TIMES),
         trajectory=TRAJ,
         duration=1.0,

@@ -14,6 +14,7 @@ from mcap.reader import make_reader
 import tlgc
 from schemas.base import Array, Message, from_json, to_json, to_wire
 from schemas.codec import json_from_msgpack
+from schemas.orientation import Quaternion
 from schemas.reproduction import ReproduceReply
 from schemas.robot import JointTrajectory, RobotState
 from schemas.skills import (
@@ -98,7 +99,9 @@ def landmark_set(seq: int) -> LandmarkSet:
         seq=seq,
         landmarks=[
             Landmark(name="start", position=(0.0, 0.1, 0.2)),
-            Landmark(name="box", position=(0.3, 0.0, 0.1), orientation=(0, 0, 0, 1)),
+            Landmark(
+                name="box", position=(0.3, 0.0, 0.1), orientation=Quaternion.identity()
+            ),
         ],
     )
 
@@ -112,7 +115,7 @@ def robot_state(stamp: int, mode: str, goal: str, x: float) -> RobotState:
         positions=[0.1, x],
         velocities=[0.0, 0.5],
         ee_position=(x, 0.0, 0.2),
-        ee_orientation=(1.0, 0.0, 0.0, 0.0),
+        ee_orientation=Quaternion.identity(),
         mode=mode,  # type: ignore[arg-type]
         goal_id=goal,
     )

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+from mcap.writer import Writer
+
 from schemas.base import to_wire
+from schemas.orientation import Quaternion
 from schemas.robot import RobotState
 from services.observation.fanout import Fanout
 from services.observation.tap import Received
@@ -27,7 +31,7 @@ def _state(i: int) -> Received:
         positions=[0.01 * i],
         velocities=[0.0],
         ee_position=(0.001 * i, 0.0, 0.2),
-        ee_orientation=(1.0, 0.0, 0.0, 0.0),
+        ee_orientation=Quaternion.identity(),
         mode="executing" if executing else "idle",
         goal_id=f"g{i // 200}" if executing else "",
     )
@@ -84,3 +88,30 @@ def test_a_cut_file_is_summarized_and_recovered_with_progress(tmp_path: Path) ->
     assert "cut short" in report.text()
     again = summarize(tmp_path / "out.mcap")
     assert again.trajectories == summary.trajectories
+
+
+def test_robot_states_of_a_recording_before_version_2_still_count(
+    tmp_path: Path,
+) -> None:
+    # A recording of RobotState/v1, whose orientation was a (w, x, y, z) list.
+    path = tmp_path / "v1.mcap"
+    with path.open("wb") as f:
+        writer = Writer(f)
+        writer.start()
+        schema = writer.register_schema("tlgc.RobotState/v1", "jsonschema", b"{}")
+        channel = writer.register_channel(STATE, "json", schema)
+        for i in range(300):
+            state = {
+                "schema_version": 1,
+                "robot": "jaco",
+                "ee_orientation": [1.0, 0.0, 0.0, 0.0],
+                "mode": "executing" if 50 <= i % 150 < 100 else "idle",
+                "goal_id": f"g{i // 150}",
+                "seq": i,
+            }
+            data = json.dumps(state).encode()
+            writer.add_message(channel, log_time=i, data=data, publish_time=i)
+        writer.finish()
+    summary = summarize(path)
+    assert summary.trajectories == {"jaco": 2}
+    assert summary.goals == {"jaco": ["g0", "g1"]}

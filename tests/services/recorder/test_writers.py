@@ -10,6 +10,7 @@ import pytest
 from mcap.reader import make_reader
 
 from schemas.base import Array, to_wire
+from schemas.orientation import Quaternion
 from schemas.robot import RobotState
 from schemas.world import Obstacle, ObstacleSet, PointCloud, Sphere
 from services.observation.fanout import Fanout
@@ -53,7 +54,7 @@ def _samples() -> list[Received]:
             positions=[0.1 * i],
             velocities=[0.0],
             ee_position=(0.01 * i, 0.0, 0.2),
-            ee_orientation=(1.0, 0.0, 0.0, 0.0),
+            ee_orientation=Quaternion.identity(),
             mode="executing" if 100 <= i < 200 else "idle",
             goal_id="reach" if 100 <= i < 200 else "",
         )

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from schemas.base import Message, to_wire
+from schemas.orientation import Quaternion
 from schemas.robot import RobotState
 from schemas.skills import ModelUpdate
 from schemas.world import ObstacleSet
@@ -48,7 +49,7 @@ def _state(seq: int) -> RobotState:
         positions=[0.0],
         velocities=[0.0],
         ee_position=(0.0, 0.0, 0.2),
-        ee_orientation=(1.0, 0.0, 0.0, 0.0),
+        ee_orientation=Quaternion.identity(),
         seq=seq,
     )
 

@@ -11,6 +11,7 @@ import pytest
 import sim_robot
 import tlgc
 from schemas.base import Array
+from schemas.orientation import Quaternion
 from schemas.reproduction import ReproduceRequest
 from schemas.robot import ExecuteRequest, ExecuteResult, RobotState
 from schemas.skills import (
@@ -103,7 +104,7 @@ def state(robot: str = ROBOT) -> RobotState:
         positions=q,
         velocities=[0.0] * len(q),
         ee_position=(0.0, 0.0, 0.0),
-        ee_orientation=(0.0, 0.0, 0.0, 1.0),
+        ee_orientation=Quaternion.identity(),
     )
 
 

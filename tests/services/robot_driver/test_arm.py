@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
+from scipy.spatial.transform import Rotation
 
 import sim_robot
 from schemas.base import Array, WireError, from_json
@@ -37,12 +38,11 @@ from services.robot_driver.results import (
     execute_result,
     teach_demo,
 )
-from services.scene.foxglove import joint_states_from_robot
+from services.scene.foxglove import end_effector_frame, joint_states_from_robot
 from sim_robot import workspace
 from sim_robot.dynamics import DEFAULT_DT
 from sim_robot.limits import limits_of
 from sim_robot.moves import point_to_point
-from sim_robot.rotations import quaternion_wxyz
 from sim_robot.trajectory import TimedTrajectory, resample_trajectory
 
 
@@ -61,24 +61,6 @@ def move(robot: sim_robot.Robot, q0: np.ndarray, dq: float = 0.3) -> TimedTrajec
     """A jerk-limited rest-to-rest move of every joint by dq (ruckig)."""
     target = np.clip(q0 + dq, robot.q_min, robot.q_max)
     return point_to_point(q0, target, limits_of(robot), DEFAULT_DT)
-
-
-def test_quaternion_of_random_rotations_is_unit_and_gives_the_matrix() -> None:
-    rng = np.random.default_rng(0)
-    for _ in range(50):
-        u, _, vt = np.linalg.svd(rng.normal(size=(3, 3)))
-        rot = u @ vt * np.sign(np.linalg.det(u @ vt))
-        w, x, y, z = quaternion_wxyz(rot)
-        assert w >= 0.0
-        assert np.hypot(np.hypot(w, x), np.hypot(y, z)) == pytest.approx(1.0)
-        back = np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-            ]
-        )
-        np.testing.assert_allclose(back, rot, atol=1e-12)
 
 
 def test_resampling_is_exact_on_a_quintic_and_passes_aligned_samples() -> None:
@@ -120,6 +102,24 @@ def decoded(msg: Any) -> Any:
     schema = msg.get_schema()
     record = Schema(id=1, name=schema.name, encoding=schema.encoding, data=schema.data)
     return DecoderFactory().decoder_for("protobuf", record)(msg.encode())
+
+
+def test_a_state_carries_the_end_effector_rotation_scalar_last(
+    robot: sim_robot.Robot,
+) -> None:
+    arm = Arm(robot)
+    arm.advance(10)
+    state = arm.state_message(time_scale=1.0)
+    rotation = arm.sim.ee_pose()[:3, :3]
+    xyzw = np.array(state.ee_orientation.xyzw)
+    assert xyzw[3] >= 0.0
+    np.testing.assert_allclose(
+        Rotation.from_quat(xyzw).as_matrix(), rotation, atol=1e-12
+    )
+    # Foxglove's frame of the end effector is the same rotation, field by field.
+    (frame,) = decoded(end_effector_frame(state)).transforms
+    r = frame.rotation
+    np.testing.assert_array_equal((r.x, r.y, r.z, r.w), xyzw)
 
 
 def test_a_state_carries_the_applied_torques(robot: sim_robot.Robot) -> None:

@@ -7,14 +7,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.records import Schema
 
 import tlgc
-from schemas.world import Obstacle, ObstacleSet, Sphere
+from schemas.orientation import Quaternion
+from schemas.world import Landmark, LandmarkSet, Obstacle, ObstacleSet, Sphere
 from services.recordings.writer import McapRecording
 from services.scene.foxglove import (
     OBSTACLES_TOPIC,
     SKILLS_TOPIC,
     VizMessage,
+    landmark_frames,
     obstacles_update,
 )
 from services.scene.viewer import Visualizer, _Skill
@@ -64,3 +67,31 @@ def test_lines_and_triangles_carry_the_identity_pose(tmp_path: Path) -> None:
     sphere = obstacle_msg.entities[0].spheres[0]  # type: ignore[attr-defined]
     assert sphere.HasField("pose")
     assert sphere.pose.position.z == pytest.approx(0.3)
+
+
+def _decoded(msg: object) -> object:
+    """A Foxglove message as its readers see it: decoded from its protobuf schema."""
+    schema = msg.get_schema()  # type: ignore[attr-defined]
+    record = Schema(id=1, name=schema.name, encoding=schema.encoding, data=schema.data)
+    factory = mcap_protobuf.DecoderFactory()
+    return factory.decoder_for("protobuf", record)(msg.encode())  # type: ignore[attr-defined]
+
+
+def test_landmark_frames_carry_the_named_quaternion_field_by_field() -> None:
+    turned = Quaternion(x=0.0, y=0.0, z=0.6, w=0.8)
+    landmarks = LandmarkSet(
+        stamp_ns=5,
+        seq=0,
+        landmarks=[
+            Landmark(name="box", position=(0.1, 0.2, 0.3), orientation=turned),
+            Landmark(name="cup", position=(0.0, 0.0, 0.0)),
+        ],
+    )
+    transforms, poses = (_decoded(m) for m in landmark_frames(landmarks))
+    box, cup = transforms.transforms  # type: ignore[attr-defined]
+    assert box.child_frame_id == "landmark/box"
+    r = box.rotation
+    assert (r.x, r.y, r.z, r.w) == turned.xyzw
+    assert (cup.rotation.x, cup.rotation.w) == (0.0, 1.0)  # none: the identity
+    q = poses.poses[0].orientation  # type: ignore[attr-defined]
+    assert (q.x, q.y, q.z, q.w) == turned.xyzw
