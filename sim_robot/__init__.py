@@ -3,12 +3,14 @@
 Uses only numpy, scipy and Pinocchio (``import pinocchio``, PyPI package ``pin``);
 nothing is downloaded at run time. Joint vectors are ``q`` [rad], ``v`` [rad/s],
 ``a`` [rad/s^2], ``tau`` [N m]; points are rows ``(n_points, 3)`` in [m], world
-frame; poses are ``world_T_ee`` ``(4, 4)``.
+frame; poses are ``world_T_ee`` ``(4, 4)``; orientations are unit quaternions
+``(x, y, z, w)`` (scalar last) as rows ``(n_points, 4)``.
 
 Modules: ``robots`` (models and their limits), ``dynamics`` (the plant and the
 simulation step :data:`DEFAULT_DT`), ``control`` (tracking and compliant laws),
 ``simulator`` (the stateful :class:`Simulator`, with the fast path of
-``fused_step``), ``kinematics`` (forward kinematics, IK), ``limits`` (a robot's
+``fused_step``), ``kinematics`` (forward kinematics, position IK), ``pose_ik``
+(6-D IK of positions and orientations), ``limits`` (a robot's
 :class:`JointLimits` from :func:`limits_of`, and the one :func:`check_limits`),
 ``trajectory``, ``moves``, ``path_timing``, ``workspace``.
 
@@ -34,7 +36,12 @@ from sim_robot.dynamics import (
     inverse_dynamics,
     step,
 )
-from sim_robot.exceptions import InvalidRobotInput, SimRobotError, UnreachableError
+from sim_robot.exceptions import (
+    InvalidRobotInput,
+    SimRobotError,
+    UnreachableError,
+    UnreachablePoseError,
+)
 from sim_robot.kinematics import (
     IKOptions,
     ee_jacobian,
@@ -44,6 +51,7 @@ from sim_robot.kinematics import (
     solve_ik_path,
 )
 from sim_robot.limits import JointLimits, check_limits, limits_of
+from sim_robot.pose_ik import PoseIKOptions, solve_pose_ik, solve_pose_ik_path
 from sim_robot.robots import ROBOTS, Robot, load_robot
 from sim_robot.simulator import Rollout, Simulator
 
@@ -54,6 +62,7 @@ __all__ = [
     "IKOptions",
     "InvalidRobotInput",
     "JointLimits",
+    "PoseIKOptions",
     "Robot",
     "Rollout",
     "SimRobotError",
@@ -61,6 +70,7 @@ __all__ = [
     "Simulator",
     "TrackingGains",
     "UnreachableError",
+    "UnreachablePoseError",
     "check_limits",
     "clip_torque",
     "compliant_torque",
@@ -76,5 +86,7 @@ __all__ = [
     "load_robot",
     "solve_ik",
     "solve_ik_path",
+    "solve_pose_ik",
+    "solve_pose_ik_path",
     "step",
 ]

@@ -21,6 +21,10 @@ from sim_robot.exceptions import InvalidRobotInput, InvalidTimingInput
 FloatArray = npt.NDArray[np.float64]
 InputError = type[InvalidRobotInput] | type[InvalidTimingInput]
 
+# Allowed deviation of a quaternion's norm from 1: float32 round-off on the wire,
+# far below any rotation that matters.
+UNIT_TOLERANCE = 1e-6
+
 
 def readonly(arr: FloatArray) -> FloatArray:
     """Mark ``arr`` read-only in place and return it (for frozen values)."""
@@ -176,6 +180,69 @@ def as_points(x: npt.ArrayLike, name: str) -> FloatArray:
             f"got {arr.shape}{_transposed_hint(arr.shape, 3, 'x')}"
         )
     return arr
+
+
+def as_quaternions(x: npt.ArrayLike, n: int | None, name: str) -> FloatArray:
+    """Return unit quaternions ``(x, y, z, w)`` (scalar last) as ``(n, 4)`` float64.
+
+    Parameters
+    ----------
+    x : array-like, shape (n, 4)
+        Quaternions as rows, scalar last; each of norm 1 within
+        :data:`UNIT_TOLERANCE` (they are renormalised exactly).
+    n : int or None
+        Expected number of rows (any ``n >= 1`` if None).
+    name : str
+        Argument name used in messages.
+
+    Returns
+    -------
+    ndarray, shape (n, 4)
+        A new float64 array of unit quaternions.
+
+    Raises
+    ------
+    InvalidRobotInput
+        On a wrong shape, a non-finite value or a quaternion that is not unit
+        (naming its row and norm).
+    """
+    arr = as_array(x, name)
+    rows = "n" if n is None else str(n)
+    wrong = arr.ndim != 2 or arr.shape[1] != 4 or arr.shape[0] < 1
+    if wrong or (n is not None and arr.shape[0] != n):
+        raise InvalidRobotInput(
+            f"{name} must have shape ({rows}, 4) (quaternions x, y, z, w), "
+            f"got {arr.shape}{_transposed_hint(arr.shape, 4, name)}"
+        )
+    norms = np.linalg.norm(arr, axis=1)
+    bad = np.abs(norms - 1.0) > UNIT_TOLERANCE
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InvalidRobotInput(
+            f"{name}[{i}] must be a unit quaternion (x, y, z, w), got norm "
+            f"{norms[i]:.6g}"
+        )
+    out: FloatArray = arr / norms[:, None]
+    return out
+
+
+def as_quaternion(x: npt.ArrayLike, name: str) -> FloatArray:
+    """Return one unit quaternion ``(x, y, z, w)`` (scalar last) as ``(4,)`` float64.
+
+    Raises
+    ------
+    InvalidRobotInput
+        On a wrong shape, a non-finite value or a norm farther from 1 than
+        :data:`UNIT_TOLERANCE`, naming ``name``.
+    """
+    arr = as_vector(x, 4, name)
+    norm = float(np.linalg.norm(arr))
+    if abs(norm - 1.0) > UNIT_TOLERANCE:
+        raise InvalidRobotInput(
+            f"{name} must be a unit quaternion (x, y, z, w), got norm {norm:.6g}"
+        )
+    out: FloatArray = arr / norm
+    return out
 
 
 def as_joint_path(path: npt.ArrayLike, ndof: int) -> FloatArray:

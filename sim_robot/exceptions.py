@@ -52,6 +52,43 @@ class UnreachableError(SimRobotError):
         self.residual = float(residual)
 
 
+class UnreachablePoseError(UnreachableError):
+    """Inverse kinematics found no configuration that reaches a pose.
+
+    The position part is that of :class:`UnreachableError` (``point``,
+    ``residual`` [m]); the orientation adds the two attributes below.
+
+    Parameters
+    ----------
+    message : str
+        Human-readable description naming the pose and both residuals.
+    index : int or None
+        Index of the first unreachable pose in the path, ``None`` for one pose.
+    point : array-like, shape (3,)
+        The pose's position, world frame [m].
+    residual : float
+        Position residual of the best configuration found [m].
+    orientation : array-like, shape (4,)
+        The pose's orientation, unit quaternion ``(x, y, z, w)`` (scalar last).
+    orientation_residual : float
+        Rotation angle from the best orientation found to ``orientation`` [rad].
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        index: int | None,
+        point: npt.ArrayLike,
+        residual: float,
+        orientation: npt.ArrayLike,
+        orientation_residual: float,
+    ) -> None:
+        super().__init__(message, index=index, point=point, residual=residual)
+        self.orientation = np.array(orientation, dtype=np.float64)
+        self.orientation_residual = float(orientation_residual)
+
+
 class TimingError(SimRobotError):
     """A trajectory could not be timed within the limits (or a solver failed)."""
 
