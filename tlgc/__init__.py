@@ -4,10 +4,12 @@ Ahmadzadeh & Chernova, "Trajectory-Based Skill Learning Using Generalized
 Cylinders", Frontiers in Robotics and AI 5:132, 2018. Demonstrations become a
 generalized cylinder (a directrix with a cross-section at each of its points)
 that bounds the demonstration space; new trajectories are reproduced from any
-start inside it. Points are rows, ``(n_points, 3)``, in metres.
+start inside it. Points are rows, ``(n_points, 3)``, in metres. A skill may also
+carry the tool's orientation (unit quaternions, scalar-last ``(x, y, z, w)``):
+then it reproduces full poses (:mod:`tlgc.poses`).
 """
 
-from tlgc import approach, barycentric, correspondence, data
+from tlgc import approach, barycentric, correspondence, data, quaternions
 from tlgc.corrections import Correction, apply_corrections
 from tlgc.correspondence import CORRESPONDENCES
 from tlgc.cross_sections import (
@@ -22,7 +24,9 @@ from tlgc.exceptions import InvalidInput, NoFeasibleReproduction, TLGCError
 from tlgc.frames import arc_length, rotation_minimizing_frames
 from tlgc.generalize import generalize
 from tlgc.io import load, model_from_bytes, model_to_bytes, save
+from tlgc.orientation import OrientationTube
 from tlgc.polar import STRATEGIES
+from tlgc.poses import PoseInside, Poses
 from tlgc.queries import contains, sample_starts, surface_points
 from tlgc.refine import ModelHistory, add_demo, replace_demo
 from tlgc.reproduce import reproduce
@@ -49,6 +53,9 @@ __all__ = [
     "InvalidInput",
     "ModelHistory",
     "NoFeasibleReproduction",
+    "OrientationTube",
+    "PoseInside",
+    "Poses",
     "Sphere",
     "SplineSections",
     "TLGCError",
@@ -71,6 +78,7 @@ __all__ = [
     "model_from_bytes",
     "model_to_bytes",
     "moved_landmarks",
+    "quaternions",
     "replace_demo",
     "reproduce",
     "reproduction_start",

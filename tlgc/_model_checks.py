@@ -16,6 +16,8 @@ import numpy as np
 
 from tlgc.cross_sections import KNOTS_PER_PIECE, CrossSections, sections_from_arrays
 from tlgc.exceptions import InvalidInput
+from tlgc.orientation import OrientationTube
+from tlgc.quaternions import UNIT_TOLERANCE
 from tlgc.spline_sections import _knot_table
 
 # Largest deviation of a stored frame from a rotation (R^T R = I, det R = 1).
@@ -211,3 +213,24 @@ def check_sections(kind: str, arrays: dict[str, np.ndarray], k: int) -> CrossSec
     if kind == "spline":
         _check_knot_table(arrays)
     return sections
+
+
+def check_orientations(
+    arrays: dict[str, np.ndarray], k: int, demos_shape: tuple[int, ...]
+) -> OrientationTube:
+    """Return the orientation members (``mean``, ``spread``, ``demos``) as a tube."""
+    n_demos, n_samples = demos_shape[0], demos_shape[1]
+    _shape(arrays["mean"], "orientation/mean", (k, 4))
+    _shape(arrays["spread"], "orientation/spread", (k,))
+    _shape(arrays["demos"], "orientation/demos", (n_demos, n_samples, 4))
+    for key in ("mean", "demos"):
+        name = "orientation/" + key
+        _finite(arrays[key], name)
+        norm = np.linalg.norm(arrays[key], axis=-1)
+        if (np.abs(norm - 1.0) > UNIT_TOLERANCE).any():
+            raise InvalidInput(f"model member {name!r} must hold unit quaternions")
+    spread = arrays["spread"]
+    _finite(spread, "orientation/spread")
+    if not ((spread > 0.0) & (spread <= np.pi)).all():
+        raise InvalidInput("model member 'orientation/spread' must lie in (0, pi]")
+    return OrientationTube(arrays["mean"], spread, arrays["demos"])

@@ -19,6 +19,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import CubicSpline
 
+from tlgc import quaternions
+
 FloatArray = npt.NDArray[np.float64]
 Alignment: TypeAlias = Literal["resample", "dtw"]
 ALIGNMENTS: tuple[Alignment, ...] = ("resample", "dtw")
@@ -116,17 +118,80 @@ def align(
     -------
     array, shape (n_demos, n_points, 3)
     """
+    return align_poses(demos, None, n_points, method, times)[0]
+
+
+def align_poses(
+    demos: Sequence[FloatArray],
+    orientations: Sequence[FloatArray] | None,
+    n_points: int,
+    method: Alignment = "resample",
+    times: Sequence[FloatArray] | None = None,
+) -> tuple[FloatArray, FloatArray | None]:
+    """Align demonstrations and their orientations to a common length.
+
+    The orientations follow the positions' alignment: resampled at the same
+    normalised times, on the sphere (piecewise slerp, not component-wise), and
+    for ``dtw`` averaged over the same matched samples (chordal mean).
+
+    Parameters
+    ----------
+    demos : sequence of array, shape (n_i, 3)
+    orientations : sequence of array, shape (n_i, 4), or None
+        Unit quaternions, scalar-last ``(x, y, z, w)``, one per position.
+    n_points : int
+    method : {"resample", "dtw"}
+    times : sequence of array, shape (n_i,), optional
+
+    Returns
+    -------
+    positions : array, shape (n_demos, n_points, 3)
+    orientations : array, shape (n_demos, n_points, 4), or None
+        Sign-continuous along each demo.
+    """
     stamps: Sequence[FloatArray | None] = (
         times if times is not None else [None] * len(demos)
     )
     out = np.stack(
         [resample(d, n_points, t) for d, t in zip(demos, stamps, strict=True)]
     )
+    turns = None
+    if orientations is not None:
+        turns = np.stack(
+            [
+                resample_orientations(q, n_points, t)
+                for q, t in zip(orientations, stamps, strict=True)
+            ]
+        )
     if method == "dtw":
         reference = out[0]
         for j in range(1, len(out)):
             ia, ib = dtw_path(reference, out[j])
+            counts = np.bincount(ia, minlength=n_points)[:, None]
             sums = np.zeros((n_points, 3))
             np.add.at(sums, ia, out[j][ib])
-            out[j] = sums / np.bincount(ia, minlength=n_points)[:, None]
-    return out
+            if turns is not None:
+                qsum = np.zeros((n_points, 4))
+                np.add.at(qsum, ia, turns[j][ib])
+                turns[j] = quaternions.continuous(
+                    qsum / np.linalg.norm(qsum, axis=1, keepdims=True)
+                )
+            out[j] = sums / counts
+    return out, turns
+
+
+def resample_orientations(
+    q: FloatArray, n_points: int, times: FloatArray | None = None
+) -> FloatArray:
+    """Resample unit quaternions (n_i, 4) to ``n_points`` on the sphere.
+
+    Like :func:`resample`, at the same normalised times, by piecewise slerp.
+    """
+    q = quaternions.continuous(q)
+    if times is None:
+        if len(q) == n_points:
+            return q
+        times = np.linspace(0.0, 1.0, len(q))
+    else:
+        times = (times - times[0]) / (times[-1] - times[0])
+    return quaternions.resample(q, times, np.linspace(0.0, 1.0, n_points))

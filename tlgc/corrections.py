@@ -18,6 +18,14 @@ of their order (each point is projected exactly onto the intersection). Within
 the constrained stretch the result is continuous; where the constraint begins or
 ends (the first or last sample with ``|v_i| > threshold``) a path that lies
 beyond the plane there steps onto it, the discontinuity the paper notes (§6.2).
+
+A correction may carry orientation (skills learnt with orientations): the
+orientations the teacher held, and the samples where they turned the tool away
+from the played-back orientation by more than a threshold. There the new
+reproduction takes the taught orientation (a person who turns the tool means
+"hold it like this here"); elsewhere its orientation is unchanged. As for
+positions, this is idempotent and turns the original into the corrected. With
+several corrections turning one sample, the last one wins.
 """
 
 from __future__ import annotations
@@ -30,7 +38,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tlgc import _checks, align
+from tlgc import _checks, align, quaternions
 from tlgc.exceptions import InvalidInput, NoFeasibleReproduction
 
 FloatArray = npt.NDArray[np.float64]
@@ -60,12 +68,20 @@ class Correction:
         Samples with ``|v_i| <= threshold`` carry no constraint, [m].
     label : str
         A name for listing constraints.
+    orientations : array, shape (K, 4), optional
+        The orientations the teacher held (world, unit, scalar-last
+        ``x, y, z, w``).
+    turned : array of bool, shape (K,), optional
+        Samples whose orientation the correction imposes (with
+        ``orientations``; default all of them).
     """
 
     original: FloatArray
     vectors: FloatArray
     threshold: float = 0.0
     label: str = ""
+    orientations: FloatArray | None = None
+    turned: npt.NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         original = _checks.as_points(self.original, "original")
@@ -83,6 +99,25 @@ class Correction:
         object.__setattr__(self, "original", original)
         object.__setattr__(self, "vectors", vectors)
         object.__setattr__(self, "threshold", threshold)
+        if self.orientations is None:
+            if self.turned is not None:
+                raise InvalidInput("turned needs orientations")
+            return
+        turns = quaternions.as_quaternions(self.orientations, "orientations")
+        turned = (
+            np.ones(len(original), dtype=bool)
+            if self.turned is None
+            else np.array(self.turned, dtype=bool)
+        )
+        if turns.shape != (len(original), 4) or turned.shape != (len(original),):
+            raise InvalidInput(
+                f"orientations and turned must have {len(original)} samples, as "
+                f"original, got shapes {turns.shape} and {turned.shape}"
+            )
+        for arr in (turns, turned):
+            arr.setflags(write=False)
+        object.__setattr__(self, "orientations", turns)
+        object.__setattr__(self, "turned", turned)
 
     @classmethod
     def from_pair(
@@ -93,6 +128,9 @@ class Correction:
         threshold: float | None = None,
         resample: bool = True,
         label: str = "",
+        original_orientations: npt.ArrayLike | None = None,
+        corrected_orientations: npt.ArrayLike | None = None,
+        angle_threshold: float | None = None,
     ) -> Correction:
         """Build the constraint from a reproduction and its corrected version.
 
@@ -110,6 +148,13 @@ class Correction:
         resample : bool
             ``False`` refuses ``K' != K`` instead.
         label : str
+        original_orientations, corrected_orientations : array-like, optional
+            The played-back and the taught orientations, ``(K, 4)`` and
+            ``(K', 4)`` (unit, ``x, y, z, w``) or rotation matrices; both or
+            neither. The taught ones are resampled with the path.
+        angle_threshold : float, optional
+            Turn [rad] at or below which a sample's orientation is left free;
+            default ``1 %`` of the largest turn.
 
         Raises
         ------
@@ -136,7 +181,21 @@ class Correction:
             threshold = DEFAULT_THRESHOLD_FRACTION * float(
                 np.linalg.norm(v, axis=1).max()
             )
-        return cls(p, v, threshold, label)
+        if (original_orientations is None) != (corrected_orientations is None):
+            raise InvalidInput(
+                "original_orientations and corrected_orientations go together: "
+                "pass both or neither"
+            )
+        if original_orientations is None or corrected_orientations is None:
+            return cls(p, v, threshold, label)
+        before, after = _orientation_pair(
+            original_orientations, corrected_orientations, len(p), len(q), resample
+        )
+        angle = quaternions.angle_between(before, after)
+        if angle_threshold is None:
+            angle_threshold = DEFAULT_THRESHOLD_FRACTION * float(angle.max())
+        limit = _checks.check_scalar(angle_threshold, "angle_threshold", low=0.0)
+        return cls(p, v, threshold, label, after, angle > limit)
 
     @property
     def n_points(self) -> int:
@@ -155,12 +214,16 @@ class Correction:
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Return the arrays that define the correction (``.npz`` friendly)."""
-        return {
+        out = {
             "original": self.original,
             "vectors": self.vectors,
             "threshold": np.array(self.threshold),
             "label": np.array(self.label),
         }
+        if self.orientations is not None and self.turned is not None:
+            out["orientations"] = self.orientations
+            out["turned"] = self.turned
+        return out
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray]) -> Correction:
@@ -171,9 +234,51 @@ class Correction:
                 np.array(arrays["vectors"]),
                 float(arrays["threshold"]),
                 str(arrays.get("label", "")),
+                arrays.get("orientations"),
+                arrays.get("turned"),
             )
         except KeyError as exc:
             raise InvalidInput(f"correction arrays must hold {exc}") from exc
+
+
+def _orientation_pair(
+    original: npt.ArrayLike,
+    corrected: npt.ArrayLike,
+    k: int,
+    k_taught: int,
+    resample: bool,
+) -> tuple[FloatArray, FloatArray]:
+    before = quaternions.as_quaternions(original, "original_orientations")
+    after = quaternions.as_quaternions(corrected, "corrected_orientations")
+    if before.shape != (k, 4) or after.shape != (k_taught, 4):
+        raise InvalidInput(
+            f"original_orientations and corrected_orientations must have one "
+            f"orientation per sample ({k} and {k_taught}), got {before.shape} and "
+            f"{after.shape}"
+        )
+    if k_taught != k and resample:
+        after = align.resample_orientations(after, k)
+    return before, after
+
+
+def apply_orientation_corrections(
+    orientations: FloatArray, corrections: Sequence[Correction]
+) -> FloatArray:
+    """Impose the taught orientations of ``corrections`` (module notes).
+
+    Parameters
+    ----------
+    orientations : array, shape (k, K, 4)
+        Reproduced orientations (``x, y, z, w``).
+    corrections : sequence of Correction
+        Validated, each with ``K`` samples; those without orientations are
+        skipped.
+    """
+    out = np.array(orientations)
+    for fix in corrections:
+        if fix.orientations is not None and fix.turned is not None:
+            out[:, fix.turned] = fix.orientations[fix.turned]
+    return quaternions.continuous(out, axis=1) if len(corrections) else out
 
 
 def as_corrections(corrections: Any) -> list[Correction]:

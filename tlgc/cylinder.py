@@ -15,6 +15,7 @@ import numpy.typing as npt
 
 from tlgc.cross_sections import CrossSections
 from tlgc.exceptions import InvalidInput
+from tlgc.orientation import OrientationTube
 
 FloatArray = npt.NDArray[np.float64]
 Profile: TypeAlias = Literal["paper", "reference"]
@@ -47,6 +48,9 @@ class GeneralizedCylinder:
         How the model was built.
     options : dict
         The remaining encode options, so that the model can be rebuilt.
+    orientations : OrientationTube or None
+        The demonstrated tool orientations (a mean and a cone per directrix
+        sample, :mod:`tlgc.orientation`), for a skill learnt with them.
 
     Notes
     -----
@@ -66,6 +70,7 @@ class GeneralizedCylinder:
     trim: tuple[int, int] = (0, 0)
     profile: Profile = "paper"
     options: dict[str, object] = field(default_factory=dict)
+    orientations: OrientationTube | None = None
     #: Derived data the stages above compute on first use (never compared, never
     #: saved): the model stays immutable, its caches fill once.
     _cache: dict[str, object] = field(
@@ -90,6 +95,15 @@ class GeneralizedCylinder:
             )
         if self.demos.ndim != 3 or self.demos.shape[2] != 3:
             raise InvalidInput(f"demos must be (n_demos, n, 3), got {self.demos.shape}")
+        tube = self.orientations
+        if tube is not None and (
+            tube.n_points != k or tube.demos.shape[:2] != self.demos.shape[:2]
+        ):
+            raise InvalidInput(
+                f"orientations must have {k} samples and demos of shape "
+                f"{self.demos.shape[:2]}, got {tube.n_points} and "
+                f"{tube.demos.shape[:2]}"
+            )
         for arr in (self.directrix, self.frames, self.arc_length, self.demos):
             arr.setflags(write=False)
 
@@ -97,6 +111,11 @@ class GeneralizedCylinder:
     def cross_section(self) -> str:
         """Kind of the cross-sections: ``"circle"``, ``"ellipse"`` or ``"spline"``."""
         return self.sections.kind
+
+    @property
+    def has_orientation(self) -> bool:
+        """Whether the skill was learnt with the tool's orientations."""
+        return self.orientations is not None
 
     @property
     def n_points(self) -> int:

@@ -1,7 +1,8 @@
 """Seeded synthetic demonstrations for tests, examples and the perception stub.
 
 Every generator takes an explicit ``rng`` (a seed or a ``numpy.random.Generator``)
-and returns a list of ``(n_i, 3)`` arrays in [m].
+and returns a list of ``(n_i, 3)`` arrays in [m] (:func:`synthetic_poses` also
+the tool's orientations, unit quaternions scalar-last ``(x, y, z, w)``).
 """
 
 from __future__ import annotations
@@ -98,6 +99,78 @@ def synthetic_demos(
             )
         demos.append(np.asarray(demo, dtype=np.float64))
     return demos
+
+
+PoseKind: TypeAlias = Literal["pour", "pick"]
+POSE_KINDS: tuple[PoseKind, ...] = ("pour", "pick")
+
+
+def synthetic_poses(
+    kind: PoseKind = "pour",
+    *,
+    n_demos: int = 5,
+    n_points: int = 200,
+    rng: RNGLike | None,
+    spread: float = 0.03,
+    tilt_spread: float = np.deg2rad(8.0),
+) -> tuple[list[FloatArray], list[FloatArray]]:
+    """Return demonstrations of a synthetic skill with the tool's orientation.
+
+    Parameters
+    ----------
+    kind : {"pour", "pick"}
+        ``pour``: the tool carries a cup over to a bowl, upright at first, and
+        tilts it by about 100 degrees about the direction of travel's horizontal
+        normal as it arrives; ``pick``: the tool descends onto an object from
+        above, turning about the vertical (its yaw) to the object's grasp angle.
+    n_demos, n_points : int
+        Number of demonstrations and samples per demonstration.
+    rng : int, numpy.random.Generator or None
+        Source of randomness (SPEC 7), as for :func:`synthetic_demos`.
+    spread : float
+        Spread of the starts, [m].
+    tilt_spread : float
+        How much each demonstration's final tilt (``pour``) or yaw (``pick``)
+        and its start orientation differ, [rad] (standard deviation).
+
+    Returns
+    -------
+    positions : list of array, shape (n_points, 3)
+        [m].
+    orientations : list of array, shape (n_points, 4)
+        ``world_R_tool`` as unit quaternions, scalar-last ``(x, y, z, w)``; the
+        tool's z axis points down (``pick``) or along the cup's axis (``pour``).
+    """
+    from scipy.spatial.transform import Rotation
+
+    if kind not in POSE_KINDS:
+        raise InvalidInput(f"unknown kind {kind!r}; expected one of {POSE_KINDS}")
+    gen = as_generator(rng)
+    s = _min_jerk(np.linspace(0.0, 1.0, n_points))
+    positions, orientations = [], []
+    for _ in range(n_demos):
+        offset = gen.normal(scale=spread, size=3)
+        wobble = gen.normal(scale=tilt_spread, size=3)
+        if kind == "pour":
+            start = np.array([0.40, -0.25, 0.30]) + offset * np.array([1.0, 1.0, 0.5])
+            goal = np.array([0.50, 0.20, 0.38]) + offset / 10
+            lift = 0.10 * np.sin(np.pi * s)[:, None] * np.array([0.0, 0.0, 1.0])
+            path = start + s[:, None] * (goal - start) + lift
+            # Tilt about x (the horizontal normal of travel along y), late in the move.
+            tilt = (np.deg2rad(100.0) + wobble[0]) * _min_jerk(np.clip(2 * s - 1, 0, 1))
+            angles = np.stack((tilt, wobble[1] * (1 - s), wobble[2] * (1 - s)), axis=1)
+            turn = Rotation.from_euler("xyz", angles)
+        else:
+            start = np.array([0.45, -0.15, 0.40]) + offset
+            goal = np.array([0.55, 0.10, 0.12]) + offset / 20
+            path = start + s[:, None] * (goal - start)
+            yaw = (np.deg2rad(60.0) + wobble[0]) * s
+            down = Rotation.from_euler("x", np.pi)
+            tip = Rotation.from_euler("xy", np.outer(1 - s, wobble[1:]))
+            turn = Rotation.from_euler("z", yaw[:, None]) * tip * down
+        positions.append(np.asarray(path, dtype=np.float64))
+        orientations.append(np.asarray(turn.as_quat(), dtype=np.float64))
+    return positions, orientations
 
 
 def paper_data_dir() -> Path | None:

@@ -17,9 +17,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tlgc import _checks, align, crossings, fit, frames
+from tlgc import _checks, align, crossings, fit, frames, quaternions
 from tlgc.cross_sections import SECTION_KINDS, CrossSections, SectionKind
 from tlgc.cylinder import PROFILES, GeneralizedCylinder, Profile
+from tlgc.exceptions import InvalidInput
+from tlgc.orientation import fit_tube
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -32,6 +34,7 @@ DEFAULT_MIN_THICKNESS_FRACTION = 1e-3
 def encode(
     demos: Any,
     *,
+    orientations: Sequence[npt.ArrayLike] | None = None,
     cross_section: SectionKind = "spline",
     profile: Profile = "paper",
     n_points: int | None = None,
@@ -48,6 +51,13 @@ def encode(
     demos : sequence of array-like (n_i, 3), or array-like (n_demos, n, 3)
         Demonstrations, points as rows, in [m]; at least 2, each of at least 4
         points. Lengths may differ.
+    orientations : sequence of array-like (n_i, 4) or (n_i, 3, 3), optional
+        The tool's orientation at every sample of each demonstration
+        (``world_R_tool``): unit quaternions, scalar-last ``(x, y, z, w)`` as
+        scipy, ROS and Foxglove order them (``q`` and ``-q`` are one rotation),
+        or rotation matrices. They are aligned with the positions and the model
+        gets a mean orientation and a cone per sample (:mod:`tlgc.orientation`);
+        ``paper`` profile only.
     cross_section : {"spline", "circle", "ellipse"}
         Kind of cross-section (paper default: closed spline).
     profile : {"paper", "reference"}
@@ -96,7 +106,15 @@ def encode(
     )
     head, tail = _checks.check_trim(trim, n_points)
     margin = _checks.check_scalar(margin, "margin", low=0.0)
-    aligned = align.align(raw, n_points, method, stamps)  # type: ignore[arg-type]
+    turns = None
+    if orientations is not None:
+        if profile == "reference":
+            raise InvalidInput(
+                "orientations need profile 'paper'; the authors' code (profile "
+                "'reference') has none"
+            )
+        turns = as_demo_orientations(orientations, [len(d) for d in raw])
+    aligned, aligned_q = align.align_poses(raw, turns, n_points, method, stamps)  # type: ignore[arg-type]
     if min_thickness is None:
         # Column by column: a reduction along axis 0 of (n, 3) is slow.
         flat = aligned.reshape(-1, 3)
@@ -116,7 +134,44 @@ def encode(
         margin=margin,
         min_thickness=min_thickness,
         extra_options={"alignment": method},
+        orientations=aligned_q,
     )
+
+
+def as_demo_orientations(orientations: Any, lengths: Sequence[int]) -> list[FloatArray]:
+    """Return one ``(n_i, 4)`` unit quaternion array per demonstration.
+
+    Raises
+    ------
+    InvalidInput
+        Another number of arrays than demonstrations, another count than the
+        demonstration's samples, or what :func:`tlgc.quaternions.as_quaternions`
+        refuses; the message names ``orientations[j]``.
+    """
+    if (isinstance(orientations, np.ndarray) and orientations.ndim >= 3) or (
+        isinstance(orientations, Sequence) and not isinstance(orientations, str)
+    ):
+        items = list(orientations)
+    else:
+        raise InvalidInput(
+            "orientations must be a sequence of (n_i, 4) or (n_i, 3, 3) arrays, one "
+            f"per demo, got {type(orientations).__name__}"
+        )
+    if len(items) != len(lengths):
+        raise InvalidInput(
+            f"orientations must hold one array per demo ({len(lengths)}), got "
+            f"{len(items)}"
+        )
+    out = []
+    for j, (item, n) in enumerate(zip(items, lengths, strict=True)):
+        q = quaternions.as_quaternions(item, f"orientations[{j}]")
+        if q.shape != (n, 4):
+            raise InvalidInput(
+                f"orientations[{j}] must hold one orientation per sample of demo "
+                f"{j} ({n}), got shape {np.shape(item)}"
+            )
+        out.append(q)
+    return out
 
 
 def encode_aligned(
@@ -127,6 +182,7 @@ def encode_aligned(
     margin: float,
     min_thickness: float,
     extra_options: dict[str, object] | None = None,
+    orientations: FloatArray | None = None,
 ) -> GeneralizedCylinder:
     """Encode already aligned and validated demonstrations (``paper`` profile).
 
@@ -137,6 +193,8 @@ def encode_aligned(
         As in :func:`encode`, already validated.
     extra_options : dict, optional
         Stored in :attr:`GeneralizedCylinder.options` beside these options.
+    orientations : array, shape (n_demos, n_points, 4), optional
+        Aligned, sign-continuous orientations (world, ``x, y, z, w``).
     """
     directrix = aligned.mean(axis=0)
     world_R_frame = frames.rotation_minimizing_frames(directrix)
@@ -164,4 +222,9 @@ def encode_aligned(
         trim=trim,
         profile="paper",
         options=options,
+        orientations=(
+            None
+            if orientations is None
+            else fit_tube(orientations, world_R_frame, keep, margin=margin)
+        ),
     )

@@ -194,6 +194,13 @@ def _assemble(
         *(history if isinstance(history, list) else []),
         record,
     ]
+    tube = model.orientations
+    if tube is not None:
+        # The demos' orientations turn with their frames (trimmed samples with
+        # the nearest kept one); the mean, in the section frames, moves with them.
+        turn = np.einsum("kab,kcb->kac", world_R_frame[keep], model.frames)
+        pad = (head, model.demos.shape[1] - head - model.n_points)
+        tube = tube.turned(np.pad(turn, (pad, (0, 0), (0, 0)), mode="edge"))
     return GeneralizedCylinder(
         directrix=kept,
         frames=np.array(world_R_frame[keep]),
@@ -203,6 +210,7 @@ def _assemble(
         trim=model.trim,
         profile=model.profile,
         options=options,
+        orientations=tube,
     )
 
 

@@ -17,10 +17,15 @@ key                    dtype, shape                meaning
 ``demos``              float64, (n_demos, N, 3)    aligned demos, untrimmed
 ``section/<name>``     as stored                   the section arrays
                                                    (:meth:`to_arrays`)
+``orientation/mean``   float64, (K, 4)             section-frame mean, x y z w
+``orientation/spread`` float64, (K,)               cone half-angles [rad]
+``orientation/demos``  float64, (n_demos, N, 4)    aligned demos, world, x y z w
 =====================  ==========================  ==============================
 
-Version 1 is the only version so far; :func:`load` refuses other versions and
-other formats with a clear error. The round trip is bit-exact.
+The ``orientation/`` members are present only for a skill learnt with
+orientations (:mod:`tlgc.orientation`). Version 2 (written now) added them;
+version 1 files (positions only) still load. :func:`load` refuses other versions
+and other formats with a clear error. The round trip is bit-exact.
 """
 
 from __future__ import annotations
@@ -41,8 +46,11 @@ from tlgc.cylinder import PROFILES, GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 
 FORMAT = "tlgc-model"
-VERSION = 1
+VERSION = 2
+#: The versions :func:`load` reads.
+READABLE_VERSIONS = (1, 2)
 _SECTION = "section/"
+_ORIENTATION = "orientation/"
 #: Largest total of the array members a model file may declare, [bytes]
 #: (a skill of 10,000 points with 20 demos and spline sections needs ~40 MB).
 MAX_MEMBER_BYTES = 256 * 2**20
@@ -73,6 +81,11 @@ def _arrays(model: GeneralizedCylinder) -> dict[str, np.ndarray]:
     }
     for key, value in model.sections.to_arrays().items():
         arrays[_SECTION + key] = value
+    if model.orientations is not None:
+        tube = model.orientations
+        arrays[_ORIENTATION + "mean"] = tube.mean
+        arrays[_ORIENTATION + "spread"] = tube.spread
+        arrays[_ORIENTATION + "demos"] = tube.demos
     return arrays
 
 
@@ -191,9 +204,10 @@ def _from_archive(archive: zipfile.ZipFile) -> GeneralizedCylinder:
         raise InvalidInput(
             f"model format must be {FORMAT!r}, got {header.get('format')!r:.80}"
         )
-    if header.get("version") != VERSION:
+    if header.get("version") not in READABLE_VERSIONS:
         raise InvalidInput(
-            f"model format version must be {VERSION}, got {header.get('version')!r:.80}"
+            f"model format version must be one of {READABLE_VERSIONS}, got "
+            f"{header.get('version')!r:.80}"
         )
     kind = header.get("cross_section")
     profile = header.get("profile")
@@ -214,6 +228,13 @@ def _from_archive(archive: zipfile.ZipFile) -> GeneralizedCylinder:
         section_arrays[key] = _read_member(archive, _SECTION + key, dtype_kind, budget)
         budget -= section_arrays[key].nbytes
     sections = _model_checks.check_sections(kind, section_arrays, k)
+    tube = None
+    if _ORIENTATION + "mean.npy" in archive.namelist():
+        members = {}
+        for key in ("mean", "spread", "demos"):
+            members[key] = _read_member(archive, _ORIENTATION + key, "f", budget)
+            budget -= members[key].nbytes
+        tube = _model_checks.check_orientations(members, k, arrays["demos"].shape)
     return GeneralizedCylinder(
         directrix=arrays["directrix"],
         frames=arrays["frames"],
@@ -223,4 +244,5 @@ def _from_archive(archive: zipfile.ZipFile) -> GeneralizedCylinder:
         trim=trim,
         profile=profile,
         options=options,
+        orientations=tube,
     )

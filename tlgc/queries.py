@@ -26,6 +26,8 @@ from tlgc._inputs import RNGLike, as_generator, as_point_batch
 from tlgc.cross_sections import boundary_points
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
+from tlgc.poses import PoseInside, tube_of, within_spread
+from tlgc.quaternions import as_quaternions
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -41,25 +43,75 @@ _PLANE_SLACK = 1e-12
 
 
 def contains(
-    model: GeneralizedCylinder, points: npt.ArrayLike
-) -> npt.NDArray[np.bool_]:
-    """Return whether each point lies inside the cylinder.
+    model: GeneralizedCylinder,
+    points: npt.ArrayLike,
+    *,
+    orientations: npt.ArrayLike | None = None,
+    index: npt.ArrayLike | None = None,
+) -> npt.NDArray[np.bool_] | PoseInside:
+    """Return whether each point (or pose) lies inside the demonstrated space.
 
     Parameters
     ----------
     model : GeneralizedCylinder
     points : array-like, shape (..., 3)
         Points, [m]: one ``(3,)``, rows ``(n, 3)`` or any leading batch axes.
+    orientations : array-like, shape (..., 4) or (..., 3, 3), optional
+        The tool's orientation at each point (unit quaternions, scalar-last
+        ``x, y, z, w``, or rotation matrices), for a skill with orientations:
+        each is judged against the cone of its directrix sample
+        (:mod:`tlgc.orientation`).
+    index : array-like of int, shape (...), optional
+        That directrix sample for each pose: sample ``i`` of a reproduction (or
+        of an aligned demonstration) belongs to ``i``. Default the sample
+        nearest the point, a purely geometric test that is stricter where the
+        tool turns fast along the skill (a demonstration lags or leads the mean
+        in phase, so its sample ``i`` lies near another sample than ``i``).
 
     Returns
     -------
-    array of bool, shape (...)
-        One per point (a numpy bool for one point).
+    array of bool, shape (...), or PoseInside
+        One per point (a numpy bool for one point); with ``orientations``, a
+        :class:`~tlgc.poses.PoseInside` of two such arrays (``.position``,
+        ``.orientation``).
     """
     _check_star_shaped_model(model, "contains")
     pts, lead = as_point_batch(points, "points")
     inside = _contains_rows(model, pts)
-    return inside.reshape(lead) if lead else inside[0]
+    if orientations is None:
+        return inside.reshape(lead) if lead else inside[0]
+    tube_of(model, "contains(orientations=...)")
+    turns = as_quaternions(orientations, "orientations")
+    if turns.shape[:-1] != lead:
+        raise InvalidInput(
+            f"orientations must have one orientation per point (leading shape "
+            f"{lead}), got leading shape {turns.shape[:-1]}"
+        )
+    if index is None:
+        _, nearest = cKDTree(model.directrix).query(pts)
+        which = np.asarray(nearest, dtype=np.intp)
+    else:
+        which = _sample_indices(index, lead, model.n_points)
+    turned = within_spread(model, turns.reshape(-1, 4), which)
+    if not lead:
+        return PoseInside(inside[0], turned[0])
+    return PoseInside(inside.reshape(lead), turned.reshape(lead))
+
+
+def _sample_indices(
+    index: npt.ArrayLike, lead: tuple[int, ...], n_points: int
+) -> npt.NDArray[np.intp]:
+    arr = np.asarray(index)
+    if arr.dtype.kind not in "iu" or np.broadcast_shapes(arr.shape, lead) != lead:
+        raise InvalidInput(
+            f"index must be integers broadcastable to the points' leading shape "
+            f"{lead}, got {arr.dtype} of shape {arr.shape}"
+        )
+    if arr.size and (arr.min() < 0 or arr.max() >= n_points):
+        raise InvalidInput(
+            f"index must lie in [0, {n_points}), got [{arr.min()}, {arr.max()}]"
+        )
+    return np.broadcast_to(arr, lead).reshape(-1).astype(np.intp)
 
 
 def _contains_rows(

@@ -33,6 +33,7 @@ from tlgc.cylinder import GeneralizedCylinder
 from tlgc.encode import (
     DEFAULT_MARGIN,
     DEFAULT_MIN_THICKNESS_FRACTION,
+    as_demo_orientations,
     encode_aligned,
 )
 from tlgc.exceptions import InvalidInput
@@ -60,7 +61,9 @@ def revision(model: GeneralizedCylinder) -> int:
     return int(value)
 
 
-def _aligned(model: GeneralizedCylinder, demo: Any) -> FloatArray:
+def _aligned(
+    model: GeneralizedCylinder, demo: Any, orientation: Any
+) -> tuple[FloatArray, FloatArray | None]:
     arr = _checks.as_points(demo, "demo")
     if len(arr) < _checks.MIN_DEMO_POINTS:
         raise InvalidInput(
@@ -68,13 +71,29 @@ def _aligned(model: GeneralizedCylinder, demo: Any) -> FloatArray:
         )
     if not (np.abs(arr - arr[0]).max(axis=0) > 0.0).any():
         raise InvalidInput(f"demo does not move: all its {len(arr)} points are equal")
+    tube = model.orientations
+    if (tube is None) != (orientation is None):
+        raise InvalidInput(
+            "orientation must be given for a skill learnt with orientations, and "
+            f"only for one; this skill has {'none' if tube is None else 'them'}"
+        )
+    turns = None
+    if orientation is not None:
+        turns = as_demo_orientations([orientation], [len(arr)])[0]
     n = model.demos.shape[1]
     if model.options.get("alignment") == "dtw":
-        return align.align([model.demos[0], arr], n, "dtw")[1]
-    return align.resample(arr, n)
+        pair = None if tube is None or turns is None else [tube.demos[0], turns]
+        pos, rot = align.align_poses([model.demos[0], arr], pair, n, "dtw")
+        return pos[1], None if rot is None else rot[1]
+    rot = None if turns is None else align.resample_orientations(turns, n)
+    return align.resample(arr, n), rot
 
 
-def _reencode(model: GeneralizedCylinder, demos: FloatArray) -> GeneralizedCylinder:
+def _reencode(
+    model: GeneralizedCylinder,
+    demos: FloatArray,
+    orientations: FloatArray | None = None,
+) -> GeneralizedCylinder:
     options = dict(model.options)
     options["revision"] = revision(model) + 1
     if model.profile == "reference":
@@ -100,10 +119,16 @@ def _reencode(model: GeneralizedCylinder, demos: FloatArray) -> GeneralizedCylin
             thickness, "options['min_thickness']", low=0.0, low_open=True
         ),
         extra_options=options,
+        orientations=orientations,
     )
 
 
-def add_demo(model: GeneralizedCylinder, demo: npt.ArrayLike) -> GeneralizedCylinder:
+def add_demo(
+    model: GeneralizedCylinder,
+    demo: npt.ArrayLike,
+    *,
+    orientation: npt.ArrayLike | None = None,
+) -> GeneralizedCylinder:
     """Return the model re-encoded with one more demonstration (paper §6.1).
 
     Parameters
@@ -111,6 +136,10 @@ def add_demo(model: GeneralizedCylinder, demo: npt.ArrayLike) -> GeneralizedCyli
     model : GeneralizedCylinder
     demo : array-like, shape (n_i, 3)
         The new (e.g. corrected) demonstration, [m]; any length ``>= 4``.
+    orientation : array-like, shape (n_i, 4) or (n_i, 3, 3), optional
+        Its tool orientations (unit quaternions, scalar-last ``x, y, z, w``, or
+        rotation matrices): required for a skill learnt with orientations,
+        refused for one without.
 
     Returns
     -------
@@ -122,12 +151,20 @@ def add_demo(model: GeneralizedCylinder, demo: npt.ArrayLike) -> GeneralizedCyli
     InvalidInput
         On a malformed demonstration.
     """
-    new = _aligned(model, demo)
-    return _reencode(model, np.concatenate((model.demos, new[None])))
+    new, turns = _aligned(model, demo, orientation)
+    tube = model.orientations
+    stacked = None
+    if tube is not None and turns is not None:
+        stacked = np.concatenate((tube.demos, turns[None]))
+    return _reencode(model, np.concatenate((model.demos, new[None])), stacked)
 
 
 def replace_demo(
-    model: GeneralizedCylinder, index: int, demo: npt.ArrayLike
+    model: GeneralizedCylinder,
+    index: int,
+    demo: npt.ArrayLike,
+    *,
+    orientation: npt.ArrayLike | None = None,
 ) -> GeneralizedCylinder:
     """Return the model re-encoded with demonstration ``index`` replaced (§6.1).
 
@@ -138,6 +175,8 @@ def replace_demo(
         Which demonstration, ``-n_demos <= index < n_demos``.
     demo : array-like, shape (n_i, 3)
         Its replacement, [m].
+    orientation : array-like, shape (n_i, 4) or (n_i, 3, 3), optional
+        Its tool orientations, as for :func:`add_demo`.
 
     Returns
     -------
@@ -155,13 +194,21 @@ def replace_demo(
         raise InvalidInput(f"index must be an integer, got {index!r}")
     if not -n <= index < n:
         raise InvalidInput(f"index must be in [{-n}, {n}), got {index}")
-    new = _aligned(model, demo)
-    if np.array_equal(new, model.demos[index]):
+    new, turns = _aligned(model, demo, orientation)
+    tube = model.orientations
+    same_turns = tube is None or (
+        turns is not None and np.array_equal(turns, tube.demos[index])
+    )
+    if np.array_equal(new, model.demos[index]) and same_turns:
         options = {**model.options, "revision": revision(model) + 1}
         return dataclasses.replace(model, options=options)
     demos = model.demos.copy()
     demos[index] = new
-    return _reencode(model, demos)
+    stacked = None
+    if tube is not None and turns is not None:
+        stacked = tube.demos.copy()
+        stacked[index] = turns
+    return _reencode(model, demos, stacked)
 
 
 class ModelHistory:

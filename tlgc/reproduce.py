@@ -34,7 +34,12 @@ import numpy.typing as npt
 from tlgc import _checks, reference
 from tlgc._inputs import as_point_batch
 from tlgc.approach import check_depths, join_start
-from tlgc.corrections import Correction, apply_corrections, as_corrections
+from tlgc.corrections import (
+    Correction,
+    apply_corrections,
+    apply_orientation_corrections,
+    as_corrections,
+)
 from tlgc.correspondence import CORRESPONDENCES, Correspondence, demo_paths
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
@@ -48,6 +53,8 @@ from tlgc.polar import (
     ratios,
     start_coordinates,
 )
+from tlgc.poses import Poses, reproduce_orientations, tube_of
+from tlgc.quaternions import as_quaternions
 from tlgc.spheres import Sphere, as_spheres
 
 __all__ = [
@@ -56,6 +63,7 @@ __all__ = [
     "STRATEGIES",
     "Correspondence",
     "Outside",
+    "Poses",
     "Strategy",
     "reproduce",
     "reproduce_unobstructed",
@@ -77,8 +85,12 @@ def reproduce(
     clearance: float = 0.0,
     corrections: Sequence[Correction] = (),
     correspondence: Correspondence = "polar",
-) -> FloatArray:
+    start_orientation: npt.ArrayLike | None = None,
+) -> FloatArray | Poses:
     """Reproduce the skill from one start point or a batch of them.
+
+    A skill learnt with orientations gives :class:`~tlgc.poses.Poses` (positions
+    and orientations); one without gives the positions array.
 
     Parameters
     ----------
@@ -118,13 +130,24 @@ def reproduce(
         move the weights); ``"polar"``: the paper's, the start's polar
         coordinates in the first section (the strategies move the ratio). The
         ``reference`` profile has only ``"polar"``.
+    start_orientation : array-like, shape (..., 4) or (..., 3, 3), optional
+        The tool's orientation at the start (``world_R_tool``), for a skill with
+        orientations: unit quaternions, scalar-last ``(x, y, z, w)``, or
+        rotation matrices; one for every start or one per start (the start's
+        leading axes). Default: the mean orientation. Its offset from the mean,
+        relative to the demonstrated spread, follows ``strategy`` as the
+        position's ratio does (:mod:`tlgc.poses`); outside the spread it is
+        refused, or turned onto its edge with ``outside="clamp"``.
 
     Returns
     -------
-    array, shape (..., n_points, 3)
+    array, shape (..., n_points, 3), or Poses
         One reproduction per start, under the start's leading axes
         (``(n_points, 3)`` for one start); the first point is the start
         (``paper`` profile; moved onto the boundary with ``outside="clamp"``).
+        For a skill with orientations, ``Poses(positions, orientations)`` with
+        orientations of shape ``(..., n_points, 4)`` (``x, y, z, w``), the first
+        one the start orientation.
 
     Raises
     ------
@@ -145,6 +168,10 @@ def reproduce(
     spheres = as_spheres(obstacles)
     fixes = as_corrections(corrections)
     starts, lead = as_point_batch(start, "start")
+    turn = None
+    if start_orientation is not None:
+        tube_of(model, "start_orientation")
+        turn = _start_orientations(start_orientation, lead)
     if model.profile == "reference":
         if spheres:
             raise InvalidInput(
@@ -177,7 +204,29 @@ def reproduce(
         out = apply_corrections(out, fixes)
         if spheres:
             check_clear(out, spheres, clearance)
-    return out.reshape(*lead, *out.shape[1:])
+    positions = out.reshape(*lead, *out.shape[1:])
+    if model.orientations is None:
+        return positions
+    turns = reproduce_orientations(
+        model, turn, len(starts), strategy, eta_f, gamma, outside
+    )
+    if fixes:
+        turns = apply_orientation_corrections(turns, fixes)
+    return Poses(positions, turns.reshape(*lead, *turns.shape[1:]))
+
+
+def _start_orientations(value: npt.ArrayLike, lead: tuple[int, ...]) -> FloatArray:
+    """Return start orientations as rows (k, 4): one for all, or one per start."""
+    q = as_quaternions(value, "start_orientation")
+    k = int(np.prod(lead, dtype=np.int64))
+    if q.shape == (4,):
+        return np.repeat(q[None], k, axis=0)
+    if q.shape[:-1] != lead:
+        raise InvalidInput(
+            f"start_orientation must be one orientation, or one per start "
+            f"(leading shape {lead}), got leading shape {q.shape[:-1]}"
+        )
+    return q.reshape(k, 4)
 
 
 def reproduce_unobstructed(
