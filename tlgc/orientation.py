@@ -137,21 +137,25 @@ def fit_tube(
     margin, min_spread : float
         Relative enlargement of every cone, and its smallest half-angle [rad].
     """
-    frame_q = quat.from_matrix(world_R_frame[keep])
-    local = quat.multiply(quat.conjugate(frame_q)[None], aligned[:, keep])
-    local = quat.continuous(local, axis=1)
+    # All demos at sample i share the frame F_i, and left multiplication by
+    # F_i^-1 is linear and keeps inner products: the mean and the angles are
+    # computed in the world, and only the mean is taken into the section frames.
+    world = aligned[:, keep]
     # Every demo on demo 0's side, sample by sample, then the chordal mean.
-    side = np.where(np.einsum("jic,ic->ji", local, local[0]) < 0.0, -1.0, 1.0)
-    local *= side[..., None]
-    total = local.sum(axis=0)
-    norm = np.linalg.norm(total, axis=1)
-    if (norm <= 1e-9 * len(local)).any():
-        i = int(np.argmax(norm <= 1e-9 * len(local)))
+    side = np.where(np.einsum("jic,ic->ji", world, world[0]) < 0.0, -1.0, 1.0)
+    total = np.einsum("ji,jic->ic", side, world)
+    norm = np.sqrt(np.einsum("ic,ic->i", total, total))
+    if (norm <= 1e-9 * len(world)).any():
+        i = int(np.argmax(norm <= 1e-9 * len(world)))
         raise InvalidInput(
             f"orientations have no mean at sample {i}: the demos' orientations "
             "there cancel out (opposite rotations)"
         )
-    mean = quat.continuous(total / norm[:, None], axis=0)
-    angles = quat.angle_between(mean[None], local).max(axis=0)
+    mean = total / norm[:, None]
+    # The angle of unit q from unit m is 2 arccos |<q, m>|.
+    cos_half = np.abs(np.einsum("jic,ic->ji", world, mean)).min(axis=0)
+    angles = 2.0 * np.arccos(np.minimum(cos_half, 1.0))
     spread = np.minimum(np.maximum(angles * (1.0 + margin), min_spread), np.pi)
-    return OrientationTube(mean, spread, np.array(aligned))
+    frame_q = quat.from_matrix(world_R_frame[keep])
+    local = quat.continuous(quat.multiply(quat.conjugate(frame_q), mean), axis=0)
+    return OrientationTube(local, spread, np.array(aligned))

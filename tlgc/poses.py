@@ -131,15 +131,20 @@ def reproduce_orientations(
     tube = tube_of(model, "an orientation")
     direction, raw = start_offsets(model, start, k, outside)
     eta0 = np.minimum(raw, 1.0)
-    eta = ratios(model, eta0, strategy, eta_f, gamma)
-    offsets = (eta * tube.spread)[:, :, None] * direction[:, None, :]
-    local = quat.multiply(tube.mean[None], quat.exp(offsets))
-    out = quat.multiply(_frames(model)[None], local)
+    half = 0.5 * ratios(model, eta0, strategy, eta_f, gamma) * tube.spread
+    # exp(angle * direction) for a unit direction; its w = cos(angle / 2) >= 0, so
+    # the product with the (sign-continuous) world mean stays sign-continuous.
+    offset = np.empty((k, model.n_points, 4))
+    offset[..., :3] = np.sin(half)[..., None] * direction[:, None, :]
+    offset[..., 3] = np.cos(half)
+    out = quat.multiply(_world_mean(model)[None], offset)
     if start is not None:
-        # The first sample is the start itself, not its round trip.
+        # The first sample is the start itself, not its round trip (with the
+        # sign that keeps the sequence continuous).
         kept = raw <= 1.0 + _EDGE_SLACK
-        out[kept, 0] = start[kept]
-    return quat.continuous(out, axis=1)
+        side = np.where(np.einsum("jc,jc->j", out[:, 0], start) < 0.0, -1.0, 1.0)
+        out[kept, 0] = side[kept, None] * start[kept]
+    return out
 
 
 def _frames(model: GeneralizedCylinder) -> FloatArray:
@@ -147,6 +152,17 @@ def _frames(model: GeneralizedCylinder) -> FloatArray:
     cached = model._cache.get("frame_quaternions")
     if cached is None:
         cached = model._cache["frame_quaternions"] = frame_quaternions(model.frames)
+    return cached  # type: ignore[return-value]
+
+
+def _world_mean(model: GeneralizedCylinder) -> FloatArray:
+    """Return ``F_i m_i`` (n_points, 4), sign-continuous, computed once."""
+    cached = model._cache.get("world_mean")
+    if cached is None:
+        tube = tube_of(model, "an orientation")
+        mean = quat.continuous(quat.multiply(_frames(model), tube.mean), axis=0)
+        mean.setflags(write=False)
+        cached = model._cache["world_mean"] = mean
     return cached  # type: ignore[return-value]
 
 

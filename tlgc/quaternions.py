@@ -79,38 +79,26 @@ def from_matrix(rotation: FloatArray) -> FloatArray:
 
     Shepperd's method: each matrix uses the largest of ``w, x, y, z`` as pivot.
     """
-    m = rotation.reshape(-1, 3, 3)
-    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
-    # 4 w^2, 4 x^2, 4 y^2, 4 z^2 (up to the +1): pick the largest as the pivot.
-    squares = np.stack(
-        (m00 - m11 - m22, -m00 + m11 - m22, -m00 - m11 + m22, m00 + m11 + m22), axis=1
+    # One contiguous row per matrix entry: m[3 * i + j] is R_ij of every matrix.
+    m = np.ascontiguousarray(rotation.reshape(-1, 9).T)
+    # 4 x^2 - 1, 4 y^2 - 1, 4 z^2 - 1, 4 w^2 - 1: the largest is the pivot.
+    sq = np.stack(
+        (m[0] - m[4] - m[8], m[4] - m[0] - m[8], m[8] - m[0] - m[4], m[0] + m[4] + m[8])
     )
-    pivot = np.argmax(squares, axis=1)
-    d21, d02, d10 = (
-        m[:, 2, 1] - m[:, 1, 2],
-        m[:, 0, 2] - m[:, 2, 0],
-        m[:, 1, 0] - m[:, 0, 1],
-    )
-    s21, s02, s10 = (
-        m[:, 2, 1] + m[:, 1, 2],
-        m[:, 0, 2] + m[:, 2, 0],
-        m[:, 1, 0] + m[:, 0, 1],
-    )
-    big = 1.0 + squares[np.arange(len(m)), pivot]
-    rows = np.where(
-        (pivot == 0)[:, None],
-        np.stack((big, s10, s02, d21), axis=1),
-        np.where(
-            (pivot == 1)[:, None],
-            np.stack((s10, big, s21, d02), axis=1),
-            np.where(
-                (pivot == 2)[:, None],
-                np.stack((s02, s21, big, d10), axis=1),
-                np.stack((d21, d02, d10, big), axis=1),
-            ),
-        ),
-    )
-    quat = rows / np.linalg.norm(rows, axis=1, keepdims=True)
+    s10, s02, s21 = m[3] + m[1], m[2] + m[6], m[7] + m[5]
+    d21, d02, d10 = m[7] - m[5], m[2] - m[6], m[3] - m[1]
+    one = 1.0 + sq
+    candidates = np.stack(
+        (
+            (one[0], s10, s02, d21),
+            (s10, one[1], s21, d02),
+            (s02, s21, one[2], d10),
+            (d21, d02, d10, one[3]),
+        )
+    )  # (pivot, component, n)
+    n = m.shape[1]
+    quat = candidates[np.argmax(sq, axis=0), :, np.arange(n)]
+    quat /= np.sqrt(np.einsum("ij,ij->i", quat, quat))[:, None]
     return np.asarray(quat, dtype=np.float64).reshape(*rotation.shape[:-2], 4)
 
 
