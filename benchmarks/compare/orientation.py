@@ -62,9 +62,10 @@ HOW = """\
   `tlgc.contains` checks unit norm to 1e-6.
 - **TLGC**: `tlgc.encode(positions, orientations=..., cross_section=...)`, then
   `tlgc.reproduce(model, p0, start_orientation=q0, strategy="fixed"|"convergent")`
-  with the default correspondence (`"polar"`; the orientation does not depend on
-  it). A start outside the first section or cone is moved onto its boundary
-  (`outside="clamp"`), counted in the notes.
+  with the default correspondence, `"polar"`. The orientations do not depend on
+  the correspondence; the positions do (the main comparison runs `"demos"` too).
+  A start outside the first section or cone is moved onto its boundary
+  (`outside="clamp"`), counted in the notes by which part was outside.
 - **CartesianDMP**: `movement_primitives.dmp.CartesianDMP(execution_time=1,
   dt=1/(K-1), n_weights_per_dim=k)`, library defaults otherwise (α_y = 25,
   β_y = 6.25, no smooth scaling, int_dt = 0.001). The library imitates one demo
@@ -185,12 +186,14 @@ def run_set(demos: PoseSet, methods: Sequence[PoseMethod], n_starts: int) -> Set
             judge,
             n_own,
         )
-        clamped = getattr(fitted, "clamped", 0)
-        notes = (
-            [f"{clamped} of {n_starts} starts clamped onto the first section or cone"]
-            if clamped
-            else []
-        )
+        notes = [
+            f"{count} of {n_starts} starts clamped onto the first {what}"
+            for count, what in (
+                (getattr(fitted, "clamped_position", 0), "section (position)"),
+                (getattr(fitted, "clamped_orientation", 0), "cone (orientation)"),
+            )
+            if count
+        ]
         rows.append(
             MethodRow(method.name, measured, learn_s, float(np.median(times)), notes)
         )

@@ -105,7 +105,9 @@ class PoseMethod:
 class _TLGCFit:
     model: tlgc.GeneralizedCylinder
     strategy: str
-    clamped: int = 0
+    #: Starts moved onto the first section's boundary / the first cone's edge.
+    clamped_position: int = 0
+    clamped_orientation: int = 0
 
 
 def tlgc_method(cross_section: str, strategy: str) -> PoseMethod:
@@ -126,7 +128,12 @@ def tlgc_method(cross_section: str, strategy: str) -> PoseMethod:
                 fit.model, position, start_orientation=orientation, **kwargs
             )
         except tlgc.InvalidInput:
-            fit.clamped += 1
+            cone = tlgc.contains(fit.model, position, orientations=orientation, index=0)
+            assert isinstance(cone, tlgc.PoseInside)
+            if cone.orientation:
+                fit.clamped_position += 1
+            else:
+                fit.clamped_orientation += 1
             poses = tlgc.reproduce(
                 fit.model,
                 position,
