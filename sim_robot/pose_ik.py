@@ -215,6 +215,10 @@ def _clik_pose(
     history: list[float] = []
     escapes = 0
     travel = 0.0
+    # The norm of the null step that led here: settled when small (a step's
+    # null part changes little from one iteration to the next, so this saves
+    # computing one more step, an SVD, per pose).
+    last_null = math.inf
     at_limit = False
     for it in range(options.max_iter + 1):
         jac = pin.computeFrameJacobian(model, data, q, fid, _LWA) * scale
@@ -229,7 +233,7 @@ def _clik_pose(
             best_res = (math.sqrt(err_x2), math.sqrt(err_r2))
         if within:
             settled = _Result(q, math.sqrt(err_x2), math.sqrt(err_r2), it, True)
-            if not pulling:
+            if not pulling or last_null <= options.null_tol:
                 return settled
         if it == options.max_iter:
             break
@@ -265,7 +269,7 @@ def _clik_pose(
                 if pull is not None:
                     pull[0][blocked] = 0.0
                 dq, dq_null = _step(jac, error, pull, options.null_gain, lam2)
-        null_norm = float(np.linalg.norm(dq_null))
+        null_norm = last_null = float(np.linalg.norm(dq_null))
         if within and null_norm <= options.null_tol:
             return settled  # type: ignore[return-value]
         if pulling and travel + null_norm >= null_travel:
