@@ -1,6 +1,7 @@
 """Benchmark the robot loop: simulation speed, planning time, execution quality.
 
-Run: ``.venv/bin/python benchmarks/bench_robot.py [--repeats N] [--quick]``.
+Run: ``.venv/bin/python benchmarks/bench_robot.py [--repeats N] [--quick] [--poses]``
+(``--poses``: table 4 only).
 
 Tables (markdown):
 
@@ -18,6 +19,20 @@ Tables (markdown):
    path against the reproduction (RMS / max distance), and the duration over
    toppra's time-optimal duration under the same velocity and acceleration
    limits.
+4. Full poses, per robot: tlgc's synthetic skills with orientation
+   (``tlgc.data.synthetic_poses``: ``pour`` tilts the tool by about 100 degrees,
+   ``pick`` turns it about the vertical), the tool frame mounted on the flange
+   as the arm holds it at its ready configuration, from the mean start pose and
+   one half-way out (position and orientation). Measured from the recording:
+   the executed joint states (the arm's 1 kHz recording) through Pinocchio's
+   forward kinematics, not the driver's reported poses; against the reproduced
+   poses: orientation RMS / max angle [deg]
+   (:func:`sim_robot.path_smoothing.orientation_errors`, at the nearest point
+   of the path), position RMS / max [mm], whether the trajectory held the joint
+   limits (position, velocity, acceleration, jerk), and the duration over
+   toppra's. The last column is the orientation error of the same positions
+   planned by position IK alone (the skill learnt without orientations), what
+   the arm did before 6-D IK.
 
 Figures are from this machine (2 shared cores; runs differ by up to 2-3x).
 """
@@ -32,15 +47,18 @@ from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
+from scipy.spatial.transform import Rotation, Slerp
 
 import sim_robot
 import tlgc
+from schemas.orientation import Quaternion
 from schemas.reproduction import ReproduceRequest
 from schemas.robot import ExecuteRequest
-from services.reproduction.planner import Planner, trajectory_message
+from services.reproduction.planner import Plan, Planner, trajectory_message
 from services.robot_driver.arm import STATE_PERIOD_STEPS, Arm
 from sim_robot import workspace
 from sim_robot.moves import point_to_point
+from sim_robot.path_smoothing import orientation_errors
 from sim_robot.path_timing import path_distances, toppra_duration
 from sim_robot.trajectory import TimedTrajectory
 
@@ -229,7 +247,8 @@ def quality_rows(planner: Planner) -> list[str]:
                 dist = path_distances(plan.path, arm.ee_path(outcome.q))
                 tr = plan.trajectory
                 reference = toppra_duration(
-                    tr.positions[:: max(1, tr.times.size // 400)], arm.limits
+                    tr.positions[:: max(1, tr.times.size // 400)],
+                    sim_robot.limits_of(robot),
                 )
                 rows.append(
                     f"| {dataset} | {name} | {k} | {outcome.code} | "
@@ -240,10 +259,128 @@ def quality_rows(planner: Planner) -> list[str]:
     return rows
 
 
+def pose_skill(
+    kind: str, robot: sim_robot.Robot
+) -> tuple[tlgc.GeneralizedCylinder, tlgc.GeneralizedCylinder]:
+    """Return the skill learnt with and without orientations, placed for ``robot``.
+
+    The synthetic tool frame is mounted on the flange: ``tool_R_ee`` makes the
+    first demo's first orientation the arm's own at its ready configuration.
+    """
+    positions, orientations = tlgc.data.synthetic_poses(
+        kind,  # type: ignore[arg-type]
+        rng=np.random.default_rng(0),
+    )
+    ready = sim_robot.ee_pose(robot, np.array(workspace.READY[robot.name]))
+    mount = Rotation.from_quat(orientations[0][0]).inv() * Rotation.from_matrix(
+        ready[:3, :3]
+    )
+    mounted = [(Rotation.from_quat(o) * mount).as_quat() for o in orientations]
+    placed, _ = workspace.place_demos(np.stack(positions), robot.name)
+    return tlgc.encode(list(placed), orientations=mounted), tlgc.encode(list(placed))
+
+
+def _executed(arm: Arm, robot: sim_robot.Robot, plan: Plan) -> tuple[str, np.ndarray]:
+    """Run a plan's approach and skill; return the code and the joint recording."""
+    approach = plan.approach
+    if approach is not None:
+        arm.run_to_end(
+            arm.prepare_execute(
+                ExecuteRequest(trajectory=trajectory_message(robot, approach))
+            )
+        )
+    goal = ExecuteRequest(trajectory=trajectory_message(robot, plan.trajectory))
+    outcome = arm.run_to_end(arm.prepare_execute(goal))
+    return outcome.code, outcome.q
+
+
+def _limits_held(robot: sim_robot.Robot, tr: TimedTrajectory) -> bool:
+    jerk = np.diff(tr.accelerations, axis=0) / np.diff(tr.times)[:, None]
+    slack = 1 + 1e-6
+    return bool(
+        (tr.positions >= robot.q_min).all()
+        and (tr.positions <= robot.q_max).all()
+        and (np.abs(tr.velocities) <= robot.v_max * slack).all()
+        and (np.abs(tr.accelerations) <= robot.a_max * slack).all()
+        and (np.abs(jerk) <= robot.j_max * slack).all()
+    )
+
+
+def pose_rows(planner: Planner) -> list[str]:
+    rows = []
+    for kind in ("pour", "pick"):
+        for name in ROBOTS:
+            robot = planner.robot(name)
+            model, positions_only = pose_skill(kind, robot)
+            assert model.orientations is not None
+            # The mean start pose, and one half-way out in position and in
+            # orientation (half-way from the mean to a demonstration's start).
+            mean = tlgc.reproduce(model, model.directrix[0])
+            assert isinstance(mean, tlgc.Poses)
+            ends = Rotation.from_quat(
+                [mean.orientations[0], model.orientations.demos[1][0]]
+            )
+            halfway_turn = Slerp([0.0, 1.0], ends)(0.5).as_quat()
+            starts = {
+                "mean": (model.directrix[0], None),
+                "half-way": (half_way(model, 1)[0], halfway_turn),
+            }
+            for label, (start, turn) in starts.items():
+                req = start_request(model, name, start)
+                if turn is not None:
+                    req = req.model_copy(
+                        update={"start_orientation": Quaternion.from_xyzw(turn)}
+                    )
+                arm = Arm(robot)
+                plan = planner.plan(model, req, arm.q)
+                assert plan.orientations is not None
+                code, q_rec = _executed(arm, robot, plan)
+                # From the recording: forward kinematics of the executed joints.
+                poses = np.array([sim_robot.ee_pose(robot, q) for q in q_rec])
+                x_rec = poses[:, :3, 3]
+                turns = Rotation.from_matrix(poses[:, :3, :3]).as_quat()
+                angle = np.degrees(
+                    orientation_errors(plan.path, plan.orientations, x_rec, turns)
+                )
+                dist = path_distances(plan.path, x_rec)
+                tr = plan.trajectory
+                reference = toppra_duration(
+                    tr.positions[:: max(1, tr.times.size // 400)],
+                    sim_robot.limits_of(robot),
+                )
+                plain = start_request(model, name, start)
+                before = planner.plan(positions_only, plain, Arm(robot).q)
+                arm_before = Arm(robot)
+                _, q_before = _executed(arm_before, robot, before)
+                poses_b = np.array([sim_robot.ee_pose(robot, q) for q in q_before])
+                angle_b = np.degrees(
+                    orientation_errors(
+                        plan.path,
+                        plan.orientations,
+                        poses_b[:, :3, 3],
+                        Rotation.from_matrix(poses_b[:, :3, :3]).as_quat(),
+                    )
+                )
+                rows.append(
+                    f"| {kind} | {name} | {label} | {code} | "
+                    f"**{np.sqrt(np.mean(angle**2)):.3f}** | **{angle.max():.3f}** | "
+                    f"{1e3 * np.sqrt(np.mean(dist**2)):.2f} | {1e3 * dist.max():.2f} | "
+                    f"{'yes' if _limits_held(robot, tr) else 'NO'} | "
+                    f"{tr.duration:.2f} | {reference:.2f} | "
+                    f"**{tr.duration / reference:.2f}** | {plan.ik_ms:.0f} | "
+                    f"{before.ik_ms:.0f} | {np.sqrt(np.mean(angle_b**2)):.1f} / "
+                    f"{angle_b.max():.1f} |"
+                )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument(
+        "--poses", action="store_true", help="only table 4, the full poses"
+    )
     args = parser.parse_args()
     repeats = 5 if args.quick else args.repeats
     have_data = tlgc.data.paper_data_dir() is not None
@@ -258,19 +395,32 @@ def main() -> None:
         f"cores, Python {platform.python_version()}, load average {load:.2f}; "
         f"skill {'pick_place (paper)' if have_data else 'synthetic arc'}."
     )
-    print()
-    print("| robot | loop | per step | real-time factor |")
-    print("|---|---|---|---|")
-    for row in realtime_rows(planner, model_of, max(3, repeats // 5)):
-        print(row)
+    if not args.poses:
+        print()
+        print("| robot | loop | per step | real-time factor |")
+        print("|---|---|---|---|")
+        for row in realtime_rows(planner, model_of, max(3, repeats // 5)):
+            print(row)
+        print()
+        print(
+            "| robot | points | reproduce ms (p50) | IK ms (p50) | timing ms (p50) | "
+            "total ms (p50) | total ms (p90) | approach ms (p50, ruckig, when needed) |"
+        )
+        print("|---|---|---|---|---|---|---|---|")
+        for row in planning_rows(planner, model_of, repeats):
+            print(row)
     print()
     print(
-        "| robot | points | reproduce ms (p50) | IK ms (p50) | timing ms (p50) | "
-        "total ms (p50) | total ms (p90) | approach ms (p50, ruckig, when needed) |"
+        "| skill | robot | start | code | orientation RMS deg | orientation max deg "
+        "| position RMS mm | position max mm | limits held | duration s | "
+        "toppra T0 s | ratio | pose IK ms | position IK ms | position IK alone: "
+        "orientation RMS / max deg |"
     )
-    print("|---|---|---|---|---|---|---|---|")
-    for row in planning_rows(planner, model_of, repeats):
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for row in pose_rows(planner):
         print(row)
+    if args.poses:
+        return
     if not have_data:
         print("\n(the paper's datasets are absent: no quality table)")
         return

@@ -1,4 +1,4 @@
-"""Quintic smoothing of a Cartesian path, and distances from a polyline.
+"""Quintic smoothing of a Cartesian path, and distances from a polyline (or poses).
 
 The first stage of the reproduction service's path parameterization
 (:class:`services.reproduction.planner.Planner`): the Cartesian reproduction is
@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import make_lsq_spline
 from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation, Slerp
 
 from sim_robot.exceptions import InvalidTimingInput
 
@@ -29,6 +30,7 @@ __all__ = [
     "DEFAULT_STEP",
     "KNOT_SPACINGS",
     "SmoothedPath",
+    "orientation_errors",
     "path_distances",
     "smooth_path",
 ]
@@ -179,3 +181,45 @@ def path_distances(path: npt.ArrayLike, samples: npt.ArrayLike) -> FloatArray:
     dense = _densify(_densify(pts)) if pts.shape[0] > 1 else pts
     dist, _ = cKDTree(dense).query(np.asarray(samples, dtype=np.float64))
     return np.asarray(dist, dtype=np.float64)
+
+
+def orientation_errors(
+    path: npt.ArrayLike,
+    orientations: npt.ArrayLike,
+    samples: npt.ArrayLike,
+    sample_orientations: npt.ArrayLike,
+) -> FloatArray:
+    """Return each sample's angle from the orientation of the path where it is.
+
+    The pose analogue of :func:`path_distances`: a sample is compared with the
+    path's orientation at the point of the (densified) polyline nearest its
+    position, slerped between the path's points, so a sample that lags along
+    the path is not charged for the lag.
+
+    Parameters
+    ----------
+    path : array-like, shape (K, 3)
+        [m], ``K >= 2``.
+    orientations : array-like, shape (K, 4)
+        The path's orientations, unit quaternions scalar-last ``(x, y, z, w)``.
+    samples : array-like, shape (n, 3)
+        [m].
+    sample_orientations : array-like, shape (n, 4)
+        Unit quaternions ``(x, y, z, w)``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        [rad], in [0, π].
+    """
+    pts = np.asarray(path, dtype=np.float64)
+    n_sub = _DENSIFY * _DENSIFY
+    along = np.linspace(0.0, pts.shape[0] - 1.0, (pts.shape[0] - 1) * n_sub + 1)
+    dense = np.stack(
+        [np.interp(along, np.arange(pts.shape[0]), pts[:, i]) for i in range(3)],
+        axis=1,
+    )
+    _, nearest = cKDTree(dense).query(np.asarray(samples, dtype=np.float64))
+    slerp = Slerp(np.arange(pts.shape[0]), Rotation.from_quat(orientations))
+    turn = slerp(along[nearest]).inv() * Rotation.from_quat(sample_orientations)
+    return np.asarray(turn.magnitude(), dtype=np.float64)

@@ -9,6 +9,10 @@ Modules, each calling only the ones below it:
   the request (message in, message out, no network).
 - :mod:`~services.reproduction.planner`: model, scene and robot state to a plan
   and its reply message (pure).
+- :mod:`~services.reproduction.joint_path`: the plan's inverse kinematics, of
+  positions or of poses (pure).
+- :mod:`~services.reproduction.errors`: the service's error and every error's
+  reply code.
 
 The journey of one ``ReproduceRequest``, in order:
 
@@ -27,12 +31,16 @@ The journey of one ``ReproduceRequest``, in order:
       ``min_shift``, and the generalization to them), when asked for;
    c. ``tlgc.reproduction_start`` (the requested start, or the arm's position
       clamped onto the first section) and ``tlgc.reproduce`` (obstacles,
-      clearance, corrections);
-   d. ``sim_robot.path_smoothing.smooth_path``;
-   e. inverse kinematics, the start solved once (``sim_robot.solve_ik``): its
-      solution seeds ``sim_robot.solve_ik_path`` over the rest and is the
-      approach's goal, unless ``tlgc.starts_at`` says the arm is already there;
-      the goal is solved once first to name it when it is out of reach;
+      clearance, corrections; the requested start orientation): positions, or
+      ``tlgc.Poses`` for a skill learnt with orientations;
+   d. ``sim_robot.path_smoothing.smooth_path``, and the orientations
+      interpolated onto it (``joint_path.orientations_at``);
+   e. ``joint_path.joint_path``: inverse kinematics, the start solved once
+      (``sim_robot.solve_ik``, or ``sim_robot.solve_pose_ik`` for poses): its
+      solution seeds ``sim_robot.solve_ik_path`` (``solve_pose_ik_path``) over
+      the rest and is the approach's goal, unless the arm is already there
+      (``tlgc.starts_at``, and the orientation); the goal is solved once first
+      to name it when it is out of reach;
    f. ``sim_robot.limits.limits_of`` the robot description and the simulator's
       period ``sim_robot.dynamics.DEFAULT_DT``: ``sim_robot.path_timing
       .time_joint_path`` and the approach ``sim_robot.moves.point_to_point``;

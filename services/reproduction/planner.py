@@ -1,11 +1,18 @@
-"""From a model, a scene and a robot to a timed joint trajectory (no network)."""
+"""From a model, a scene and a robot to a timed joint trajectory (no network).
+
+A skill learnt with orientations is reproduced as poses (:class:`tlgc.Poses`):
+its orientations, unit quaternions scalar-last ``(x, y, z, w)`` of the tool
+(``world_R_tool``, the end-effector frame of the robot), are interpolated onto the
+smoothed path and solved with the positions by 6-D inverse kinematics
+(:mod:`sim_robot.pose_ik`); a position-only skill is solved by position IK as
+before. The joint path is timed alike.
+"""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Final
 
 import numpy as np
 import numpy.typing as npt
@@ -15,52 +22,29 @@ import tlgc
 from schemas.base import Array
 from schemas.reproduction import ReproduceReply, ReproduceRequest
 from schemas.robot import JointTrajectory
-from schemas.system import ErrorReply
 from schemas.world import ObstacleSet, PointCloud
+from services.reproduction.errors import ReproductionError, reproduction_errors
+from services.reproduction.joint_path import joint_path, orientations_at, starts_at_pose
 from sim_robot.dynamics import DEFAULT_DT
-from sim_robot.exceptions import InvalidTimingInput, TimingError
 from sim_robot.limits import limits_of
 from sim_robot.moves import point_to_point
 from sim_robot.path_smoothing import smooth_path
 from sim_robot.path_timing import TimedPath, time_joint_path
 from sim_robot.trajectory import TimedTrajectory
 
+# ReproductionError and reproduction_errors are the planner's to export too.
+__all__ = [
+    "Plan",
+    "Planner",
+    "ReproductionError",
+    "Scene",
+    "reply_of",
+    "reproduction_errors",
+    "scene_obstacles",
+    "trajectory_message",
+]
+
 FloatArray = npt.NDArray[np.float64]
-
-
-IK_OPTIONS: Final = sim_robot.IKOptions(tol=1e-5)  # [m]
-
-
-class ReproductionError(Exception):
-    """A request that cannot be served; ``code`` is its :class:`ErrorReply` code."""
-
-    def __init__(self, code: str, message: str) -> None:
-        super().__init__(message)
-        self.code = code
-
-
-def reproduction_errors(exc: BaseException) -> ErrorReply | None:
-    """Map the planner's and the core's exceptions to error replies.
-
-    Returns None for any other exception (the transport's are mapped where the
-    service is served).
-    """
-    message = str(exc)
-    if isinstance(exc, ReproductionError):
-        return ErrorReply(code=exc.code, message=message)  # type: ignore[arg-type]
-    if isinstance(exc, tlgc.InvalidInput | InvalidTimingInput):
-        return ErrorReply(code="invalid_input", message=message)
-    if isinstance(exc, tlgc.TLGCError | sim_robot.SimRobotError | TimingError):
-        return ErrorReply(code="infeasible", message=message)
-    if isinstance(exc, np.linalg.LinAlgError | FloatingPointError | OverflowError):
-        # The numbers of the request (or the skill) are beyond what the maths
-        # handles: the request can be changed, the service is fine.
-        return ErrorReply(
-            code="infeasible",
-            message=f"the skill's maths failed on this request's numbers "
-            f"({type(exc).__name__}: {message:.200})",
-        )
-    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +74,9 @@ class Plan:
     ----------
     path : ndarray, shape (K, 3)
         The reproduction, [m].
+    orientations : ndarray, shape (K, 4), optional
+        The tool's orientation at each point of ``path`` (``world_R_tool``, unit
+        quaternions ``(x, y, z, w)``); None for a position-only skill.
     path_times : ndarray, shape (K,)
         When the trajectory passes each point, [s].
     timed : TimedPath
@@ -109,6 +96,7 @@ class Plan:
     """
 
     path: FloatArray
+    orientations: FloatArray | None
     path_times: FloatArray
     timed: TimedPath
     approach: TimedTrajectory | None
@@ -191,7 +179,7 @@ class Planner:
         tlgc.NoFeasibleReproduction
             An obstacle that cannot be avoided.
         sim_robot.UnreachableError
-            A start, goal or path point the robot cannot reach.
+            A start, goal or path point (or pose) the robot cannot reach.
         sim_robot.exceptions.TimingError
             If the path cannot be timed.
         """
@@ -205,7 +193,8 @@ class Planner:
         spheres = [sphere for _, sphere in named]
         fixes = list(corrections) if req.apply_corrections else []
         start, outside = tlgc.reproduction_start(req.start, x_now, req.outside)
-        path = tlgc.reproduce(
+        turn = req.start_orientation
+        reproduced = tlgc.reproduce(
             model,
             start,
             correspondence=req.correspondence,
@@ -217,11 +206,20 @@ class Planner:
             avoidance=req.avoidance,
             clearance=req.clearance,
             corrections=fixes,
+            start_orientation=None if turn is None else np.array(turn.xyzw),
         )
+        path, orientations = _positions_and_orientations(reproduced)
         t1 = time.perf_counter()
         smoothed = smooth_path(path, max_deviation=req.max_deviation)
-        q_path = self._joint_path(
-            robot, smoothed.points, q0, at_start=tlgc.starts_at(smoothed.points, x_now)
+        smoothed_turns = (
+            None if orientations is None else orientations_at(orientations, smoothed)
+        )
+        q_path = joint_path(
+            robot,
+            smoothed.points,
+            q0,
+            orientations=smoothed_turns,
+            at_start=starts_at_pose(robot, q0, smoothed.points, smoothed_turns),
         )
         t2 = time.perf_counter()
         limits = limits_of(robot)
@@ -233,6 +231,7 @@ class Planner:
         s_points = np.interp(smoothed.arc_length, smoothed.params, timed.knots)
         return Plan(
             path=path,
+            orientations=orientations,
             path_times=timed.times_at(s_points),
             timed=timed,
             approach=approach,
@@ -273,35 +272,14 @@ class Planner:
             regularization=spec.regularization,
         )
 
-    @staticmethod
-    def _joint_path(
-        robot: sim_robot.Robot, points: FloatArray, q0: FloatArray, *, at_start: bool
-    ) -> FloatArray:
-        """Return the joint path of ``points``, shape (m, nq), solving the start once.
 
-        The start's solution seeds the rest of the path and is the approach's
-        goal; an arm already at the start keeps its configuration ``q0``.
-        """
-        q_start = _reach(robot, "start", points[0], q0)
-        _reach(robot, "goal", points[-1], q0)
-        rest = sim_robot.solve_ik_path(robot, points[1:], q_start, IK_OPTIONS)
-        return np.vstack((q0 if at_start else q_start, rest))
-
-
-def _reach(
-    robot: sim_robot.Robot, what: str, point: FloatArray, q0: FloatArray
-) -> FloatArray:
-    """Solve IK of one point, naming it clearly when it is out of reach."""
-    try:
-        return sim_robot.solve_ik(robot, point, q0, IK_OPTIONS)
-    except sim_robot.UnreachableError as exc:
-        x, y, z = (float(c) for c in point)
-        raise ReproductionError(
-            "infeasible",
-            f"the {what} ({x:.3f}, {y:.3f}, {z:.3f}) m is outside the "
-            f"{robot.name}'s workspace (the closest reach is "
-            f"{exc.residual * 1e3:.1f} mm away)",
-        ) from exc
+def _positions_and_orientations(
+    reproduced: FloatArray | tlgc.Poses,
+) -> tuple[FloatArray, FloatArray | None]:
+    """Split what :func:`tlgc.reproduce` returned: (K, 3) [m] and (K, 4) or None."""
+    if isinstance(reproduced, tlgc.Poses):
+        return reproduced.positions, reproduced.orientations
+    return reproduced, None
 
 
 def trajectory_message(
@@ -330,6 +308,9 @@ def reply_of(
         start=(float(p0[0]), float(p0[1]), float(p0[2])),
         correspondence=req.correspondence,
         cartesian_path=Array.from_numpy(plan.path),
+        orientations=(
+            None if plan.orientations is None else Array.from_numpy(plan.orientations)
+        ),
         path_times=Array.from_numpy(plan.path_times),
         trajectory=trajectory_message(robot, trajectory),
         approach=trajectory_message(robot, plan.approach) if plan.approach else None,
