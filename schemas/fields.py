@@ -20,8 +20,31 @@ __all__ = [
     "Matrix",
     "NonNegative",
     "Positive",
+    "RequestId",
+    "Revision",
     "RobotName",
+    "SkillName",
+    "StampNs",
     "Times",
+]
+
+SkillName = Annotated[
+    str,
+    Field(
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$",
+        description="letters, digits, '_', '.', '-'; starts with a letter or digit; "
+        "at most 128 characters (it is a key-expression chunk)",
+    ),
+]
+Revision = Annotated[int, Field(ge=1, description="revision number, from 1")]
+StampNs = Annotated[int, Field(ge=0, description="time since the Unix epoch, [ns]")]
+RequestId = Annotated[
+    str,
+    Field(
+        pattern=r"^[A-Za-z0-9_-]{8,64}$",
+        description="client-generated id of a request (e.g. uuid4 hex); a repeat "
+        "gets the first outcome instead of another revision",
+    ),
 ]
 
 RobotName = Annotated[

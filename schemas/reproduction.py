@@ -18,10 +18,9 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from schemas.base import Message, Model, Point3, Points
-from schemas.fields import DeadlineNs, NonNegative, RobotName, Times
+from schemas.fields import DeadlineNs, NonNegative, RobotName, SkillName, Times
 from schemas.orientation import Quaternion, Quaternions
 from schemas.robot import Compliance, ExecuteResult, ForceBump, JointTrajectory
-from schemas.skills import SkillName
 from schemas.vocabulary import (
     Avoidance,
     Correspondence,

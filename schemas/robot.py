@@ -35,11 +35,11 @@ from schemas.fields import (
     NonNegative,
     Positive,
     RobotName,
+    SkillName,
     Times,
 )
 from schemas.orientation import Quaternion
 from schemas.result_codes import ErrorCode, ErrorCoded, ResultCode
-from schemas.skills import SkillName
 
 MAX_JOINTS = 32
 

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Literal, TypeAlias
 from pydantic import Field, model_validator
 
 from schemas.base import Array, Message, Model, Points, shaped
-from schemas.fields import Times
+from schemas.fields import RequestId, Revision, SkillName, StampNs, Times
 from schemas.orientation import Quaternions
 from schemas.vocabulary import Alignment, Profile, SectionKind
 
@@ -40,26 +40,6 @@ __all__ = [
     "Refinement",
     "SkillInfo",
     "SkillList",
-    "SkillName",
-]
-
-SkillName = Annotated[
-    str,
-    Field(
-        pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$",
-        description="letters, digits, '_', '.', '-'; starts with a letter or digit; "
-        "at most 128 characters (it is a key-expression chunk)",
-    ),
-]
-Revision = Annotated[int, Field(ge=1, description="revision number, from 1")]
-StampNs = Annotated[int, Field(ge=0, description="time since the Unix epoch, [ns]")]
-RequestId = Annotated[
-    str,
-    Field(
-        pattern=r"^[A-Za-z0-9_-]{8,64}$",
-        description="client-generated id of a request (e.g. uuid4 hex); a repeat "
-        "gets the first outcome instead of another revision",
-    ),
 ]
 
 # Lengths of the lists in the learner's messages, bounded like arrays so that a
@@ -457,13 +437,28 @@ class CorrectedDemo(Model):
     Attributes
     ----------
     demo : Array, float (n, 3), [m]
+    orientation : Array, float (n, 4), optional
+        The tool's orientation at each point of ``demo`` (``world_R_tool``, unit
+        quaternions scalar-last ``(x, y, z, w)``): required by a skill with
+        orientation, refused by one without.
     replace_index : int, optional
         Index of the demonstration it replaces; None appends it.
     """
 
     kind: Literal["demo"] = "demo"
     demo: Points
+    orientation: Quaternions | None = None
     replace_index: Annotated[int, Field(ge=0)] | None = None
+
+    @model_validator(mode="after")
+    def _check_orientation(self) -> CorrectedDemo:
+        n = self.demo.shape[0]
+        if self.orientation is not None and self.orientation.shape[0] != n:
+            raise ValueError(
+                f"orientation has {self.orientation.shape[0]} quaternions, demo {n} "
+                "points"
+            )
+        return self
 
 
 Correction: TypeAlias = Annotated[

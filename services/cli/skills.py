@@ -29,7 +29,8 @@ def info_line(info: SkillInfo) -> str:
     o = info.options
     return (
         f"{info.name} revision {info.revision} ({info.kind} {iso(info.created_ns)}): "
-        f"{info.n_points} points, {info.n_demos} demos, {o.cross_section} sections, "
+        f"{info.n_points} points{' with orientations' if info.has_orientation else ''}"
+        f", {info.n_demos} demos, {o.cross_section} sections, "
         f"{info.n_corrections} corrections, {info.model_size} bytes, "
         f"sha256 {info.model_sha256[:12]}"
     )
@@ -40,7 +41,7 @@ def learn(args: argparse.Namespace) -> int:
     from schemas.skills import EncodeOptions, LearnReply, LearnRequest
     from services.cli.demo_files import load_demos
 
-    demos, times = load_demos(args.demos)
+    demos, times, orientations = load_demos(args.demos)
     given = {
         "cross_section": args.cross_section,
         "profile": args.profile,
@@ -53,7 +54,12 @@ def learn(args: argparse.Namespace) -> int:
     options = EncodeOptions(**{k: v for k, v in given.items() if v is not None})
     # A fresh id per learn: a retry of this request is answered once (issue 14).
     req = LearnRequest.from_arrays(
-        args.name, demos, times=times, options=options, request_id=uuid.uuid4().hex
+        args.name,
+        demos,
+        times=times,
+        orientations=orientations,
+        options=options,
+        request_id=uuid.uuid4().hex,
     )
     try:
         reply = ask(args, topics.LEARN, req, LearnReply, long=True)

@@ -173,6 +173,12 @@ COMMANDS: Final[tuple[Command, ...]] = (
                 metavar="X,Y,Z",
                 help="start point [m] (default the robot's end-effector position)",
             ),
+            flag(
+                "--start-orientation",
+                metavar="QX,QY,QZ,QW",
+                help="the tool's orientation at the start, a unit quaternion "
+                "scalar-last (skills with orientation; default their mean)",
+            ),
             _REVISION,
             flag(
                 "--correspondence",
@@ -193,6 +199,13 @@ COMMANDS: Final[tuple[Command, ...]] = (
                 help="generalize to the perceived landmarks when one has moved",
             ),
             flag("--execute", action="store_true", help="run it on the robot"),
+            flag(
+                "-o",
+                "--output",
+                type=Path,
+                help="write the reproduction: .csv (t,x,y,z[,qx,qy,qz,qw], readable "
+                "by tlgc learn) or .npz (times, positions[, orientations])",
+            ),
         ),
     ),
     Command(
@@ -205,7 +218,8 @@ COMMANDS: Final[tuple[Command, ...]] = (
             flag(
                 "demos",
                 type=Path,
-                help=".npz with a 'demos' array, .json, or a folder of .csv files",
+                help=".npz with a 'demos' array, .json, or a folder of .csv files; "
+                "each may carry orientations (quaternions qx,qy,qz,qw)",
             ),
             flag("--cross-section", choices=SECTION_KINDS, help="default spline"),
             flag("--profile", choices=PROFILES, help="default paper"),

@@ -1,12 +1,15 @@
 """Conversions between messages (:mod:`schemas`) and tlgc's arrays and models.
 
-The only place where both meet: :mod:`schemas` never imports tlgc.
+The only place where both meet: :mod:`schemas` never imports tlgc. Orientations
+are unit quaternions, scalar-last ``(x, y, z, w)``, on both sides.
 """
 
 from __future__ import annotations
 
+import io
+import zipfile
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Final
 
 import msgpack
 
@@ -19,6 +22,8 @@ from schemas.skills import (
     LearnRequest,
 )
 
+ORIENTATION_MEMBER: Final = "orientation/mean.npy"
+
 
 def encode_kwargs(options: EncodeOptions) -> dict[str, Any]:
     """Return the keyword arguments of ``tlgc.encode`` for ``options``.
@@ -29,25 +34,51 @@ def encode_kwargs(options: EncodeOptions) -> dict[str, Any]:
 
 
 def encode(req: LearnRequest) -> tlgc.GeneralizedCylinder:
-    """Run ``tlgc.encode`` on the demonstrations of a request.
+    """Run ``tlgc.encode`` on the demonstrations (and orientations) of a request.
 
     Raises
     ------
     tlgc.TLGCError
-        If tlgc refuses the demonstrations or the options.
+        If tlgc refuses the demonstrations, their orientations or the options.
     """
     return tlgc.encode(
-        req.demo_arrays(), times=req.time_arrays(), **encode_kwargs(req.options)
+        req.demo_arrays(),
+        orientations=req.orientation_arrays(),
+        times=req.time_arrays(),
+        **encode_kwargs(req.options),
     )
 
 
 def geometry(model: tlgc.GeneralizedCylinder) -> CylinderGeometry:
-    """Return the directrix, frames and arc length of a model as arrays."""
+    """Return the directrix, frames and arc length of a model as arrays.
+
+    A model with orientations also gives its mean orientation at each point,
+    in the world (``world_R_frame`` times the section-frame mean).
+    """
+    orientations = None
+    if model.orientations is not None:
+        from scipy.spatial.transform import Rotation
+
+        world = Rotation.from_matrix(model.frames) * Rotation.from_quat(
+            model.orientations.mean
+        )
+        orientations = Array.from_numpy(world.as_quat())
     return CylinderGeometry(
         directrix=Array.from_numpy(model.directrix),
         frames=Array.from_numpy(model.frames),
         arc_length=Array.from_numpy(model.arc_length),
+        orientations=orientations,
     )
+
+
+def has_orientation(model: bytes) -> bool:
+    """Tell whether a model in tlgc's format holds orientations, without loading it.
+
+    The format (:mod:`tlgc.io`) is a zip of ``.npy`` members; a skill learnt with
+    orientations has the ``orientation/`` ones.
+    """
+    with zipfile.ZipFile(io.BytesIO(model)) as archive:
+        return ORIENTATION_MEMBER in archive.namelist()
 
 
 def corrections_to_bytes(pairs: Sequence[CorrectionPair]) -> bytes:

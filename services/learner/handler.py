@@ -100,7 +100,7 @@ class Learner:
         if req.request_id is not None:
             earlier = self.store.find_request(req.request_id)
             if earlier is not None:
-                return _replayed(earlier, req.name)
+                return self._replayed(earlier, req.name)
         limits.check_learn(req)
         log.info("learning %s (request %s)", req.name, req.request_id)
         start = time.perf_counter()
@@ -121,8 +121,8 @@ class Learner:
                 req.name, draft, request_id=req.request_id, encode_s=encode_s
             )
         except RequestRepeated as repeated:  # the same id, learnt meanwhile
-            return _replayed(repeated.outcome, req.name)
-        info = skill_info(record)
+            return self._replayed(repeated.outcome, req.name)
+        info = skill_info(record, has_orientation=model.has_orientation)
         self._changed(
             ModelUpdate(
                 name=req.name,
@@ -156,7 +156,9 @@ class Learner:
         if req.include_geometry:
             geometry = _convert.geometry(tlgc.model_from_bytes(stored.model))
         return ModelReply(
-            info=skill_info(stored.record),
+            info=skill_info(
+                stored.record, has_orientation=_convert.has_orientation(stored.model)
+            ),
             model=stored.model,
             corrections=_convert.corrections_from_bytes(stored.corrections),
             geometry=geometry,
@@ -192,7 +194,7 @@ class Learner:
         if req.request_id is not None:
             earlier = self.store.find_request(req.request_id)
             if earlier is not None:
-                return _replayed(earlier, req.name)
+                return self._replayed(earlier, req.name)
         for attempt in range(1, REFINE_ATTEMPTS + 1):
             base = self.store.get(req.name, req.base_revision)
             start = time.perf_counter()
@@ -207,12 +209,14 @@ class Learner:
                     encode_s=encode_s,
                 )
             except RequestRepeated as repeated:
-                return _replayed(repeated.outcome, req.name)
+                return self._replayed(repeated.outcome, req.name)
             except RevisionConflict:
                 if req.base_revision is not None or attempt == REFINE_ATTEMPTS:
                     raise
                 continue
-            info = skill_info(record)
+            info = skill_info(
+                record, has_orientation=_convert.has_orientation(draft.model)
+            )
             self._changed(
                 ModelUpdate(
                     name=req.name,
@@ -252,10 +256,14 @@ class Learner:
         else:
             model = tlgc.model_from_bytes(base.model)
             demo = correction.demo.to_numpy()
+            orientation = correction.orientation
+            turns = orientation.to_numpy() if orientation is not None else None
             if correction.replace_index is None:
-                refined = tlgc.add_demo(model, demo)
+                refined = tlgc.add_demo(model, demo, orientation=turns)
             else:
-                refined = tlgc.replace_demo(model, correction.replace_index, demo)
+                refined = tlgc.replace_demo(
+                    model, correction.replace_index, demo, orientation=turns
+                )
             model_bytes = tlgc.model_to_bytes(refined)
             n_demos, n_points = refined.n_demos, refined.n_points
             if pairs and n_points != base.record.n_points:
@@ -278,6 +286,39 @@ class Learner:
             model=model_bytes,
             corrections=_convert.corrections_to_bytes(pairs),
         )
+
+    def _replayed(self, outcome: RequestOutcome, name: str) -> LearnReply:
+        """Return the reply of the request that first used this id."""
+        if outcome.record.name != name:
+            raise RevisionConflict(
+                f"request_id {outcome.request_id} already made a revision of "
+                f"{outcome.record.name!r}, not {name!r}; use a new id for each request"
+            )
+        log.info(
+            "repeated request %s: revision %d of %s, made before",
+            outcome.request_id,
+            outcome.record.revision,
+            name,
+        )
+        info = skill_info(
+            outcome.record, has_orientation=self._has_orientation(outcome)
+        )
+        return LearnReply(info=info, encode_s=outcome.encode_s)
+
+    def _has_orientation(self, outcome: RequestOutcome) -> bool:
+        """Tell whether the revision a request made holds orientations.
+
+        False when the revision is gone (deleted, or deleted and learnt anew
+        with other bytes): the outcome keeps the record, not the model.
+        """
+        record = outcome.record
+        try:
+            stored = self.store.get(record.name, record.revision)
+        except SkillNotFound:
+            return False
+        if stored.record.model_sha256 != record.model_sha256:
+            return False
+        return _convert.has_orientation(stored.model)
 
     def _full_listing(self) -> SkillList:
         with self._lock:
@@ -307,24 +348,11 @@ class Learner:
                 log.exception("could not publish the update of %s", update.name)
 
 
-def _replayed(outcome: RequestOutcome, name: str) -> LearnReply:
-    """Return the reply of the request that first used this id."""
-    if outcome.record.name != name:
-        raise RevisionConflict(
-            f"request_id {outcome.request_id} already made a revision of "
-            f"{outcome.record.name!r}, not {name!r}; use a new id for each request"
-        )
-    log.info(
-        "repeated request %s: revision %d of %s, made before",
-        outcome.request_id,
-        outcome.record.revision,
-        name,
-    )
-    return LearnReply(info=skill_info(outcome.record), encode_s=outcome.encode_s)
+def skill_info(record: RevisionRecord, *, has_orientation: bool = False) -> SkillInfo:
+    """Return the message form of a store record.
 
-
-def skill_info(record: RevisionRecord) -> SkillInfo:
-    """Return the message form of a store record."""
+    ``has_orientation`` comes from the model (the store does not keep it).
+    """
     return SkillInfo(
         name=record.name,
         revision=record.revision,
@@ -333,6 +361,7 @@ def skill_info(record: RevisionRecord) -> SkillInfo:
         n_demos=record.n_demos,
         n_points=record.n_points,
         n_corrections=record.n_corrections,
+        has_orientation=has_orientation,
         options=EncodeOptions.model_validate_json(record.options),
         model_sha256=record.model_sha256,
         model_size=record.model_size,

@@ -1,4 +1,9 @@
-"""The system's messages as Foxglove's well-known schemas (pure converters)."""
+"""The system's messages as Foxglove's well-known schemas (pure converters).
+
+Orientations are unit quaternions, scalar-last ``(x, y, z, w)``, as Foxglove's
+``Quaternion``; tool poses are drawn as arrows along the tool's x, y and z axes
+(red, green, blue).
+"""
 
 from __future__ import annotations
 
@@ -14,7 +19,14 @@ import tlgc
 from schemas import topics
 from schemas.robot import RobotState
 from schemas.world import LandmarkSet, ObstacleSet, PointCloud, Sphere
-from services.scene.geometry import _thin, cylinder_rings, tube_mesh
+from services.scene.geometry import (
+    _thin,
+    axis_orientations,
+    cylinder_rings,
+    mean_orientations,
+    pose_samples,
+    tube_mesh,
+)
 
 SKILLS_TOPIC: Final = "/viz/skills"
 
@@ -86,6 +98,19 @@ TUBE_COLOR: Final = (0.12, 0.47, 0.71, 0.25)
 OBSTACLE_COLOR: Final = (1.0, 0.5, 0.05, 0.6)
 
 
+AXIS_COLORS: Final = ((0.9, 0.1, 0.1), (0.1, 0.7, 0.1), (0.1, 0.3, 0.9))
+"""RGB of a tool's x, y and z axes."""
+
+
+AXIS_LENGTH: Final = 0.03  # [m] of a drawn tool axis, head included
+
+
+MEAN_AXES_ALPHA: Final = 0.35  # a skill's mean tool axes, fainter than the paths'
+
+
+EXECUTED_AXES_ALPHA: Final = 0.6  # executed tool axes, against reproduced ones' 1
+
+
 def _color(rgba: tuple[float, float, float, float]) -> fg.Color:
     r, g, b, a = rgba
     return fg.Color(r=r, g=g, b=b, a=a)
@@ -126,15 +151,71 @@ def line_strip(
     )
 
 
+def pose_arrows(
+    positions: npt.ArrayLike,
+    orientations: npt.ArrayLike,
+    *,
+    length: float = AXIS_LENGTH,
+    alpha: float = 1.0,
+) -> list[fg.ArrowPrimitive]:
+    """Return the tool's axes as arrows at some poses of a path.
+
+    About :data:`~services.scene.geometry.MAX_POSES` poses, spread evenly, the
+    ends included.
+
+    Parameters
+    ----------
+    positions : array-like, shape (n, 3)
+        [m].
+    orientations : array-like, shape (n, 4)
+        ``world_R_tool`` at each position, unit, ``(x, y, z, w)``.
+    length : float
+        Of each arrow, [m].
+    alpha : float
+        Opacity, in [0, 1].
+
+    Returns
+    -------
+    list of foxglove.messages.ArrowPrimitive
+        Three a pose, along its x, y and z axes; the x arrow's orientation is
+        the tool's.
+    """
+    points = np.asarray(positions, dtype=np.float64)
+    keep = pose_samples(points.shape[0])
+    turns = axis_orientations(np.asarray(orientations, dtype=np.float64)[keep])
+    head = 0.3 * length
+    arrows = []
+    for p, axes in zip(points[keep].tolist(), turns.tolist(), strict=True):
+        for (x, y, z, w), (r, g, b) in zip(axes, AXIS_COLORS, strict=True):
+            arrows.append(
+                fg.ArrowPrimitive(
+                    pose=fg.Pose(
+                        position=fg.Vector3(x=p[0], y=p[1], z=p[2]),
+                        orientation=fg.Quaternion(x=x, y=y, z=z, w=w),
+                    ),
+                    shaft_length=length - head,
+                    shaft_diameter=0.06 * length,
+                    head_length=head,
+                    head_diameter=0.15 * length,
+                    color=_color((r, g, b, alpha)),
+                )
+            )
+    return arrows
+
+
 def skill_entity(
     name: str,
     model: tlgc.GeneralizedCylinder,
     *,
     reproductions: Sequence[FloatArray] = (),
+    arrows: Sequence[fg.ArrowPrimitive] = (),
     frame_id: str = "world",
     stamp_ns: int = 0,
 ) -> fg.SceneEntity:
     """Return the scene entity of a skill: tube, demos, directrix, reproductions.
+
+    A skill with orientation also shows its mean tool axes along the directrix
+    (:func:`pose_arrows`, faint).
 
     Parameters
     ----------
@@ -143,6 +224,8 @@ def skill_entity(
     model : GeneralizedCylinder
     reproductions : sequence of array (n, 3)
         Trajectories executed or planned, [m].
+    arrows : sequence of foxglove.messages.ArrowPrimitive
+        Their tool axes (:func:`pose_arrows`).
     frame_id : str
     stamp_ns : int
         [ns] since the Unix epoch.
@@ -161,6 +244,12 @@ def skill_entity(
     lines = [line_strip(d, DEMO_COLOR, 0.002) for d in model.trimmed_demos]
     lines.append(line_strip(model.directrix, DIRECTRIX_COLOR, 0.004))
     lines += [line_strip(r, REPRODUCTION_COLOR, 0.004) for r in reproductions]
+    mean = mean_orientations(model)
+    mean_axes = (
+        []
+        if mean is None
+        else pose_arrows(model.directrix, mean, alpha=MEAN_AXES_ALPHA)
+    )
     return fg.SceneEntity(
         timestamp=_stamp(stamp_ns),
         frame_id=frame_id,
@@ -169,6 +258,7 @@ def skill_entity(
         metadata=[fg.KeyValuePair(key="skill", value=name)],
         lines=lines,
         triangles=[tube],
+        arrows=[*mean_axes, *arrows],
     )
 
 

@@ -1,4 +1,8 @@
-"""Geometry of the pictures: tube meshes of a cylinder, thinned polylines."""
+"""Geometry of the pictures: tube meshes of a cylinder, thinned polylines, tool axes.
+
+Orientations are unit quaternions, scalar-last ``(x, y, z, w)`` (``world_R_tool``,
+:mod:`tlgc.quaternions`); a tool's axes are the columns of its rotation.
+"""
 
 from __future__ import annotations
 
@@ -16,6 +20,20 @@ RING_POINTS: Final = 24  # points around each drawn cross-section
 
 
 MAX_LINE_POINTS: Final = 400  # per demonstration, directrix or reproduction
+
+
+MAX_POSES: Final = 20  # tool axes drawn along one path: more hide the path
+
+
+# The turns that bring an arrow's +x onto a tool's x, y and z axes (x, y, z, w):
+# none, +90 degrees about z, -90 degrees about y.
+_AXIS_TURNS: Final = np.array(
+    [
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, 0.0, np.sqrt(0.5), np.sqrt(0.5)],
+        [0.0, -np.sqrt(0.5), 0.0, np.sqrt(0.5)],
+    ]
+)
 
 
 FloatArray = npt.NDArray[np.float64]
@@ -68,3 +86,47 @@ def cylinder_rings(
     rings = tlgc.surface_points(model, n_around)[:, :-1]
     keep = np.unique(np.linspace(0, len(rings) - 1, min(len(rings), max_rings)).round())
     return np.asarray(rings[keep.astype(np.int64)], dtype=np.float64)
+
+
+def pose_samples(n: int, n_max: int = MAX_POSES) -> npt.NDArray[np.int64]:
+    """Return about ``n_max`` indices spread evenly over ``n``, the ends included."""
+    if n <= 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.unique(np.linspace(0, n - 1, min(n, n_max)).round()).astype(np.int64)
+
+
+def axis_orientations(orientations: FloatArray) -> FloatArray:
+    """Return the orientations of arrows along each tool's x, y and z axes.
+
+    An arrow points along its own +x (Foxglove's ``ArrowPrimitive``), so the
+    arrow of axis ``i`` is the tool's orientation turned by the turn that brings
+    +x onto axis ``i``; the x arrow's is the tool's own.
+
+    Parameters
+    ----------
+    orientations : array, shape (n, 4)
+        ``world_R_tool``, unit, ``(x, y, z, w)``.
+
+    Returns
+    -------
+    array, shape (n, 3, 4)
+        Unit quaternions ``(x, y, z, w)``: ``[:, i]`` points along axis ``i``.
+    """
+    q = np.asarray(orientations, dtype=np.float64)
+    return tlgc.quaternions.multiply(q[:, None, :], _AXIS_TURNS[None, :, :])
+
+
+def mean_orientations(model: tlgc.GeneralizedCylinder) -> FloatArray | None:
+    """Return the model's mean tool orientation at each directrix point, or None.
+
+    Returns
+    -------
+    array, shape (K, 4), or None
+        ``world_R_tool`` (``world_R_frame`` times the section-frame mean),
+        unit, ``(x, y, z, w)``; None for a skill without orientation.
+    """
+    tube = model.orientations
+    if tube is None:
+        return None
+    q = tlgc.quaternions
+    return q.multiply(q.from_matrix(model.frames), tube.mean)

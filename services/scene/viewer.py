@@ -17,6 +17,7 @@ from schemas.robot import ExecuteResult, RobotState
 from schemas.skills import ModelReply, ModelUpdate
 from schemas.world import LandmarkSet, ObstacleSet
 from services.scene.foxglove import (
+    EXECUTED_AXES_ALPHA,
     LANDMARKS_TOPIC,
     OBSTACLES_TOPIC,
     REPRODUCTION_COLOR,
@@ -29,6 +30,7 @@ from services.scene.foxglove import (
     landmark_frames,
     line_strip,
     obstacles_update,
+    pose_arrows,
     robot_topic,
     skill_entity,
 )
@@ -39,18 +41,34 @@ log = logging.getLogger("tlgc.viz")
 FloatArray = npt.NDArray[np.float64]
 
 
+@dataclass(frozen=True)
+class _Path:
+    """A reproduced or executed path, with the tool's orientations if known."""
+
+    points: FloatArray  # (n, 3) [m]
+    orientations: FloatArray | None = None  # (n, 4) world_R_tool, (x, y, z, w)
+    executed: bool = False  # drawn from the robot's states, not a reproduction
+
+    def arrows(self) -> list[fg.ArrowPrimitive]:
+        if self.orientations is None:
+            return []
+        alpha = EXECUTED_AXES_ALPHA if self.executed else 1.0
+        return pose_arrows(self.points, self.orientations, alpha=alpha)
+
+
 @dataclass
 class _Skill:
     model: tlgc.GeneralizedCylinder
     frame_id: str = "world"
-    reproductions: list[FloatArray] = field(default_factory=list)
+    reproductions: list[_Path] = field(default_factory=list)
 
 
 @dataclass
 class _Robot:
     goal_id: str | None = None  # the goal being executed, None when not executing
     path: list[tuple[float, float, float]] = field(default_factory=list)
-    executed: list[FloatArray] = field(default_factory=list)
+    turns: list[tuple[float, float, float, float]] = field(default_factory=list)
+    executed: list[_Path] = field(default_factory=list)
 
 
 class Visualizer:
@@ -69,7 +87,8 @@ class Visualizer:
     subscriber sees): whoever feeds the visualizer fetches the
     :class:`ModelReply` (the recorder records it too), and the path a robot
     executes is drawn from its published :class:`~schemas.robot.RobotState`
-    (the end effector while ``mode`` is ``executing``). A
+    (the end effector's position and orientation while ``mode`` is
+    ``executing``). A
     :class:`~schemas.robot.ReproduceReply` or
     :class:`~schemas.robot.ExecuteResult` that someone publishes is drawn too.
     """
@@ -127,16 +146,17 @@ class Visualizer:
             skill = self._skills.get(msg.skill)
             if skill is None:
                 return []
-            path = msg.cartesian_path.to_numpy()
+            turns = msg.orientations
+            path = _Path(
+                msg.cartesian_path.to_numpy(),
+                turns.to_numpy() if turns is not None else None,
+            )
             skill.reproductions = [*skill.reproductions, path][-self.max_paths :]
             return [self._skill_update(msg.skill, skill, log_time)]
         if isinstance(msg, ExecuteResult) and msg.executed_path is not None:
             robot = self._robots.setdefault(msg.robot, _Robot())
-            return [
-                self._add_executed(
-                    msg.robot, robot, msg.executed_path.to_numpy(), log_time
-                )
-            ]
+            executed = _Path(msg.executed_path.to_numpy(), executed=True)
+            return [self._add_executed(msg.robot, robot, executed, log_time)]
         return []
 
     def _on_robot_state(self, msg: RobotState, log_time: int) -> list[VizMessage]:
@@ -154,7 +174,11 @@ class Visualizer:
             not executing or msg.goal_id != robot.goal_id
         ):
             if len(robot.path) >= 2:
-                path = np.asarray(robot.path, dtype=np.float64)
+                path = _Path(
+                    np.asarray(robot.path, dtype=np.float64),
+                    np.asarray(robot.turns, dtype=np.float64),
+                    executed=True,
+                )
                 out.append(self._add_executed(msg.robot, robot, path, log_time))
                 # the reproduction service names a goal after its skill
                 skill = self._skills.get(robot.goal_id)
@@ -163,14 +187,15 @@ class Visualizer:
                         -self.max_paths :
                     ]
                     out.append(self._skill_update(robot.goal_id, skill, log_time))
-            robot.goal_id, robot.path = None, []
+            robot.goal_id, robot.path, robot.turns = None, [], []
         if executing:
             robot.goal_id = msg.goal_id
             robot.path.append(msg.ee_position)
+            robot.turns.append(msg.ee_orientation.xyzw)
         return out
 
     def _add_executed(
-        self, name: str, robot: _Robot, path: FloatArray, log_time: int
+        self, name: str, robot: _Robot, path: _Path, log_time: int
     ) -> VizMessage:
         robot.executed = [*robot.executed, path][-self.max_paths :]
         entity = fg.SceneEntity(
@@ -178,7 +203,10 @@ class Visualizer:
             frame_id="world",
             id=f"executed/{name}",
             frame_locked=True,
-            lines=[line_strip(p, REPRODUCTION_COLOR, 0.004) for p in robot.executed],
+            lines=[
+                line_strip(p.points, REPRODUCTION_COLOR, 0.004) for p in robot.executed
+            ],
+            arrows=[a for p in robot.executed for a in p.arrows()],
         )
         update = fg.SceneUpdate(entities=[entity])
         return VizMessage.of(robot_topic(name, "executed"), update, log_time)
@@ -200,7 +228,8 @@ class Visualizer:
         entity = skill_entity(
             name,
             skill.model,
-            reproductions=skill.reproductions,
+            reproductions=[p.points for p in skill.reproductions],
+            arrows=[a for p in skill.reproductions for a in p.arrows()],
             frame_id=skill.frame_id,
             stamp_ns=log_time,
         )

@@ -16,7 +16,8 @@ DEMOS = RNG.normal(size=(3, 20, 3))
 def test_npz_with_demos_and_times(tmp_path: Path) -> None:
     times = np.tile(np.linspace(0, 1, 20), (3, 1))
     np.savez(tmp_path / "d.npz", demos=DEMOS, times=times)
-    demos, got_times = load_demos(tmp_path / "d.npz")
+    demos, got_times, turns = load_demos(tmp_path / "d.npz")
+    assert turns is None
     np.testing.assert_array_equal(np.stack(demos), DEMOS)
     assert got_times is not None
     np.testing.assert_array_equal(np.stack(got_times), times)
@@ -39,7 +40,7 @@ def test_npz_with_the_wrong_shape(tmp_path: Path) -> None:
 def test_json_with_demos_of_different_lengths(tmp_path: Path) -> None:
     doc = {"demos": [DEMOS[0].tolist(), DEMOS[1, :12].tolist()]}
     (tmp_path / "d.json").write_text(json.dumps(doc))
-    demos, times = load_demos(tmp_path / "d.json")
+    demos, times, _ = load_demos(tmp_path / "d.json")
     assert [d.shape for d in demos] == [(20, 3), (12, 3)]
     assert times is None
     (tmp_path / "bare.json").write_text(json.dumps([DEMOS[0].tolist()]))
@@ -56,7 +57,7 @@ def test_csv_folder_with_header_and_time_column(tmp_path: Path) -> None:
             header="t,x,y,z",
             comments="",
         )
-    demos, times = load_demos(tmp_path)
+    demos, times, _ = load_demos(tmp_path)
     np.testing.assert_allclose(np.stack(demos), DEMOS, rtol=1e-15)
     assert times is not None
     np.testing.assert_allclose(times[2], np.linspace(0, 2, 20))
@@ -65,7 +66,7 @@ def test_csv_folder_with_header_and_time_column(tmp_path: Path) -> None:
 def test_csv_folder_of_xyz_files_is_read_in_name_order(tmp_path: Path) -> None:
     for i, demo in enumerate(DEMOS):
         np.savetxt(tmp_path / f"{'cba'[i]}.csv", demo, delimiter=",")
-    demos, times = load_demos(tmp_path)
+    demos, times, _ = load_demos(tmp_path)
     np.testing.assert_allclose(demos[0], DEMOS[2])
     assert times is None
 
