@@ -3,5 +3,6 @@
 Run ``./benchmarks/run`` (or ``python -m benchmarks.compare --out out/benchmarks``);
 see ``benchmarks/README.md``. The demonstration-space metric
 (:mod:`benchmarks.compare.demo_space`) needs only numpy; the baselines need the
-project's ``baselines`` extra.
+project's ``baselines`` extra. ``python -m benchmarks.compare.orientation``
+compares full poses with movement_primitives' CartesianDMP.
 """
