@@ -17,6 +17,8 @@ first section (the same at the end).
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
@@ -40,6 +42,26 @@ _NEAR = 8
 # Distance to a section plane [m, relative to the model's scale] within which a
 # point counts as on it, for points computed on the plane.
 _PLANE_SLACK = 1e-12
+
+
+@overload
+def contains(
+    model: GeneralizedCylinder,
+    points: npt.ArrayLike,
+    *,
+    orientations: None = None,
+    index: npt.ArrayLike | None = None,
+) -> npt.NDArray[np.bool_]: ...
+
+
+@overload
+def contains(
+    model: GeneralizedCylinder,
+    points: npt.ArrayLike,
+    *,
+    orientations: npt.ArrayLike,
+    index: npt.ArrayLike | None = None,
+) -> PoseInside: ...
 
 
 def contains(
