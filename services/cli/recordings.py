@@ -59,7 +59,11 @@ def inspect(args: argparse.Namespace) -> int:
 
 
 def plot(args: argparse.Namespace) -> int:
-    """Draw a skill and reproductions from random starts to a PNG file."""
+    """Draw a skill and reproductions from random starts to a PNG file.
+
+    A skill with orientation is drawn with the tool's axes along its directrix
+    and its reproductions.
+    """
     import numpy as np
 
     import tlgc
@@ -69,17 +73,28 @@ def plot(args: argparse.Namespace) -> int:
     req = ModelRequest(name=args.name, revision=args.revision)
     reply = ask(args, topics.MODEL, req, ModelReply)
     model = tlgc.model_from_bytes(reply.model)
-    reproductions = []
+    reproductions, orientations = [], []
     if args.reproductions > 0:
         starts = tlgc.sample_starts(
             model, args.reproductions, np.random.default_rng(args.seed)
         )
-        reproductions = list(tlgc.reproduce(model, starts))
+        reproduced = tlgc.reproduce(model, starts)
+        if isinstance(reproduced, tlgc.Poses):  # a skill with orientation
+            reproductions = list(reproduced.positions)
+            orientations = list(reproduced.orientations)
+        else:
+            reproductions = list(reproduced)
     info = reply.info
     title = args.title or (
         f"{info.name} revision {info.revision}: {info.options.cross_section} "
         f"cylinder, {info.n_demos} demonstrations, {len(reproductions)} reproductions"
     )
-    out = plot_skill(model, args.output, reproductions=reproductions, title=title)
+    out = plot_skill(
+        model,
+        args.output,
+        reproductions=reproductions,
+        orientations=orientations,
+        title=title,
+    )
     sys.stdout.write(f"wrote {out}\n")
     return 0

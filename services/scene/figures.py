@@ -1,20 +1,39 @@
 """Figures of a skill like the paper's: cylinder, demos, directrix, reproductions.
 
+A skill with orientation also shows the tool's axes (x red, y green, z blue)
+along its directrix (the mean orientation) and along each reproduction given
+with orientations (unit quaternions, scalar-last ``(x, y, z, w)``).
+
 Headless (matplotlib's Agg backend); nothing here is numerics: the geometry comes
-from :mod:`tlgc`.
+from :mod:`tlgc` and :mod:`services.scene.geometry`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 import numpy.typing as npt
 
 import tlgc
+from services.scene.geometry import (
+    AXIS_COLORS,
+    axis_segments,
+    mean_orientations,
+)
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 FloatArray = npt.NDArray[np.float64]
+
+
+AXIS_FRACTION: Final = 0.08  # a drawn tool axis, of the figure's extent
+
+
+REPRODUCTION_POSES: Final = 8  # tool axes along each reproduction (fewer: many)
 
 
 def plot_skill(
@@ -22,18 +41,55 @@ def plot_skill(
     path: str | Path,
     *,
     reproductions: Sequence[FloatArray] | FloatArray = (),
+    orientations: Sequence[FloatArray] | FloatArray = (),
     title: str = "",
     obstacles: Sequence[tuple[FloatArray, float]] = (),
 ) -> Path:
     """Draw ``model`` with its demonstrations and ``reproductions`` to a PNG file.
 
+    Parameters are those of :func:`skill_figure`, and ``path``, the output
+    file (PNG).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    import matplotlib.pyplot as plt
+
+    fig = skill_figure(
+        model,
+        reproductions=reproductions,
+        orientations=orientations,
+        title=title,
+        obstacles=obstacles,
+    )
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def skill_figure(
+    model: tlgc.GeneralizedCylinder,
+    *,
+    reproductions: Sequence[FloatArray] | FloatArray = (),
+    orientations: Sequence[FloatArray] | FloatArray = (),
+    title: str = "",
+    obstacles: Sequence[tuple[FloatArray, float]] = (),
+) -> Figure:
+    """Return the figure of ``model`` with its demonstrations and ``reproductions``.
+
     Parameters
     ----------
     model : GeneralizedCylinder
-    path : str or Path
-        Output file (PNG).
+        With orientations, its mean tool axes are drawn along the directrix.
     reproductions : sequence of array (n_points, 3)
         Trajectories to draw in red.
+    orientations : sequence of array (n_points, 4)
+        The tool's orientation along each reproduction (``world_R_tool``, unit,
+        ``x, y, z, w``): its axes are drawn too. Empty: none.
     title : str
         Figure title.
     obstacles : sequence of (center (3,), radius)
@@ -41,9 +97,19 @@ def plot_skill(
 
     Returns
     -------
-    Path
-        The file written.
+    matplotlib.figure.Figure
+        Not shown; close it with ``matplotlib.pyplot.close``.
+
+    Raises
+    ------
+    ValueError
+        If ``orientations`` are given but not one per reproduction.
     """
+    if len(orientations) and len(orientations) != len(reproductions):
+        raise ValueError(
+            f"orientations must be one per reproduction ({len(reproductions)}), "
+            f"got {len(orientations)}"
+        )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,6 +157,15 @@ def plot_skill(
         )
     lo, hi = rings.reshape(-1, 3).min(axis=0), rings.reshape(-1, 3).max(axis=0)
     centre, half = (lo + hi) / 2, float((hi - lo).max()) / 2
+    length = AXIS_FRACTION * 2.0 * half
+    mean = mean_orientations(model)
+    if mean is not None:
+        _draw_axes(ax, axis_segments(model.directrix, mean, length), 1.6, labels=True)
+    for rep, turns in zip(reproductions, orientations, strict=False):  # may be none
+        segments = axis_segments(
+            np.asarray(rep), np.asarray(turns), 0.6 * length, REPRODUCTION_POSES
+        )
+        _draw_axes(ax, segments, 0.9)
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
@@ -101,8 +176,22 @@ def plot_skill(
         title or f"{model.cross_section} cross-sections, {model.n_demos} demonstrations"
     )
     ax.legend(loc="upper left")
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return fig
+
+
+def _draw_axes(
+    ax: Any, segments: FloatArray, width: float, labels: bool = False
+) -> None:
+    """Add one line collection per tool axis, (3, m, 2, 3) segments [m]."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    for i, (name, rgb) in enumerate(zip("xyz", AXIS_COLORS, strict=True)):
+        ax.add_collection3d(
+            Line3DCollection(
+                list(segments[i]),
+                colors=[rgb],
+                linewidths=width,
+                label=f"tool {name} axis" if labels else None,
+                gid=f"tool-{name}",
+            )
+        )

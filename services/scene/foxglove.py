@@ -20,6 +20,7 @@ from schemas import topics
 from schemas.robot import RobotState
 from schemas.world import LandmarkSet, ObstacleSet, PointCloud, Sphere
 from services.scene.geometry import (
+    AXIS_COLORS,
     _thin,
     axis_orientations,
     cylinder_rings,
@@ -96,10 +97,6 @@ TUBE_COLOR: Final = (0.12, 0.47, 0.71, 0.25)
 
 
 OBSTACLE_COLOR: Final = (1.0, 0.5, 0.05, 0.6)
-
-
-AXIS_COLORS: Final = ((0.9, 0.1, 0.1), (0.1, 0.7, 0.1), (0.1, 0.3, 0.9))
-"""RGB of a tool's x, y and z axes."""
 
 
 AXIS_LENGTH: Final = 0.03  # [m] of a drawn tool axis, head included

@@ -25,6 +25,10 @@ MAX_LINE_POINTS: Final = 400  # per demonstration, directrix or reproduction
 MAX_POSES: Final = 20  # tool axes drawn along one path: more hide the path
 
 
+AXIS_COLORS: Final = ((0.9, 0.1, 0.1), (0.1, 0.7, 0.1), (0.1, 0.3, 0.9))
+"""RGB of a tool's x, y and z axes (red, green, blue, as ROS and Foxglove draw)."""
+
+
 # The turns that bring an arrow's +x onto a tool's x, y and z axes (x, y, z, w):
 # none, +90 degrees about z, -90 degrees about y.
 _AXIS_TURNS: Final = np.array(
@@ -114,6 +118,37 @@ def axis_orientations(orientations: FloatArray) -> FloatArray:
     """
     q = np.asarray(orientations, dtype=np.float64)
     return tlgc.quaternions.multiply(q[:, None, :], _AXIS_TURNS[None, :, :])
+
+
+def axis_segments(
+    positions: FloatArray,
+    orientations: FloatArray,
+    length: float,
+    n_max: int = MAX_POSES,
+) -> FloatArray:
+    """Return segments along the tool's axes at about ``n_max`` poses of a path.
+
+    Parameters
+    ----------
+    positions : array, shape (n, 3)
+        [m].
+    orientations : array, shape (n, 4)
+        ``world_R_tool``, unit, ``(x, y, z, w)``.
+    length : float
+        Of each segment, [m].
+    n_max : int
+        Poses drawn (:func:`pose_samples`).
+
+    Returns
+    -------
+    array, shape (3, m, 2, 3)
+        ``[i, j]``: from pose ``j``'s position along its axis ``i`` (x, y, z), [m].
+    """
+    keep = pose_samples(positions.shape[0], n_max)
+    tails = np.asarray(positions, dtype=np.float64)[keep]
+    axes = tlgc.quaternions.to_matrix(np.asarray(orientations)[keep])  # (m, 3, 3)
+    heads = tails[None] + length * np.moveaxis(axes, -1, 0)  # columns are the axes
+    return np.stack((np.broadcast_to(tails, heads.shape), heads), axis=2)
 
 
 def mean_orientations(model: tlgc.GeneralizedCylinder) -> FloatArray | None:
