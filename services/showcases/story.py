@@ -10,7 +10,9 @@ free loopback port, :class:`services.launcher.system.System`), then:
    recorded kinesthetically on the Sawyer (a scripted hand guides the
    compliant arm);
 2. reproduces it on the Sawyer and on the Jaco, from where each end effector
-   is, and executes it there;
+   is, and executes it there; then learns a pour with the tool's orientation
+   and executes it on both arms by 6-D inverse kinematics
+   (:mod:`services.showcases.story_poses`);
 3. starts the perception scenario: the box moves and an obstacle drops onto the
    skill's way;
 4. reproduces again, generalized to the moved box and around the obstacle;
@@ -52,6 +54,7 @@ from services.common.config import free_port
 from services.common.settings import ServiceSettings
 from services.common.transport import open_client, request, subscribe
 from services.launcher.system import System
+from services.showcases.story_poses import pour_on_both_arms
 from services.showcases.story_setup import (
     StoryFailed,
     perception_process,
@@ -257,6 +260,8 @@ def _story(
                 f"effector (clamped onto the first section at ({x:.3f}, {y:.3f}, "
                 f"{z:.3f}) m): {_execution_line(reply)}"
             )
+
+        pour_on_both_arms(session, say)
 
         # --- 4. perception ----------------------------------------------------
         model_reply = request(

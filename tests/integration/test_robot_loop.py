@@ -6,6 +6,7 @@ The drivers simulate 50 times faster than real time while they execute.
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from collections.abc import Iterator
@@ -361,7 +362,18 @@ def test_the_story_runs_end_to_end(
     assert code == 0, text
     steps = [line.split("] ")[1][:2] for line in text.splitlines() if "] " in line]
     numbered = list(dict.fromkeys(s for s in steps if s[0].isdigit()))
-    assert numbered == [f"{i}." for i in range(1, 10)]
+    assert numbered == ["1.", "2.", "3.", "3b", *(f"{i}." for i in range(4, 10))]
     assert text.count("] 3. ") == 2  # the Sawyer and the Jaco
     assert "executed path within" in text
+    # The pour with the tool's orientation, on both arms, measured from the
+    # published robot states: within 1 deg RMS and 3 deg max.
+    pours = re.findall(
+        r"(\w+): the pour \(6-D inverse kinematics\) executed within "
+        r"([\d.]+) deg RMS, ([\d.]+) deg max",
+        text,
+    )
+    assert sorted(robot for robot, _, _ in pours) == ["jaco", "sawyer"], text
+    for _, rms, peak in pours:
+        assert float(rms) <= 1.0
+        assert float(peak) <= 3.0
     assert (tmp_path / "out" / "refined_skill.png").stat().st_size > 10_000
