@@ -38,7 +38,7 @@ from schemas.fields import (
     SkillName,
     Times,
 )
-from schemas.orientation import Quaternion
+from schemas.orientation import Quaternion, Quaternions
 from schemas.result_codes import ErrorCode, ErrorCoded, ResultCode
 
 MAX_JOINTS = 32
@@ -177,6 +177,9 @@ class RefineTarget(Model):
         the skill has moved on.
     original : Array, float (K, 3), [m]
         The reproduction that was played back.
+    original_orientations : Array, float (K, 4), optional
+        Its orientations (a skill with orientation), unit quaternions
+        ``(x, y, z, w)``; the result then carries the corrected ones.
     path_times : Array, float (K,), [s]
         When the trajectory passes each point of ``original``; the corrected
         path is the end effector at these times.
@@ -188,12 +191,19 @@ class RefineTarget(Model):
     skill: SkillName
     base_revision: Annotated[int, Field(ge=1)] | None = None
     original: Points
+    original_orientations: Quaternions | None = None
     path_times: Times
     threshold: NonNegative | None = None
     label: Annotated[str, Field(max_length=256)] = ""
 
     @model_validator(mode="after")
     def _check_lengths(self) -> RefineTarget:
+        turns = self.original_orientations
+        if turns is not None and turns.shape[0] != self.original.shape[0]:
+            raise ValueError(
+                f"original has {self.original.shape[0]} points but "
+                f"original_orientations {turns.shape[0]} quaternions"
+            )
         if self.original.shape[0] != self.path_times.shape[0]:
             raise ValueError(
                 f"original has {self.original.shape[0]} points but path_times "
@@ -291,6 +301,9 @@ class ExecuteResult(Message, ErrorCoded):
         Joint positions at the end, [rad].
     corrected : Array, float (K, 3), optional
         The end effector at ``refine.path_times`` (what was sent to the learner).
+    corrected_orientations : Array, float (K, 4), optional
+        Its orientations, ``(x, y, z, w)``, when ``refine`` had
+        ``original_orientations``.
     refined_revision : int, optional
         The revision the learner made of the correction.
     refine_error : str
@@ -310,6 +323,7 @@ class ExecuteResult(Message, ErrorCoded):
     executed_path: Points | None = None
     final_positions: list[float] = Field(default_factory=list, max_length=MAX_JOINTS)
     corrected: Points | None = None
+    corrected_orientations: Quaternions | None = None
     refined_revision: Annotated[int, Field(ge=1)] | None = None
     refine_error: str = ""
 
@@ -405,7 +419,7 @@ class TeachRequest(Message):
     makes the arm compliant (no spring of its own) while a hand pulls the end
     effector along ``guide`` in ``duration`` with a spring of ``hand_stiffness``;
     the recorded end-effector path, resampled to the length of ``guide``, is the
-    demonstration.
+    demonstration, with the end effector's orientation at each of its points.
 
     Attributes
     ----------
@@ -461,6 +475,9 @@ class TeachResult(Message, ErrorCoded):
     robot : str
     demo : Array, float (n, 3), optional
         The recorded end-effector path, [m].
+    orientation : Array, float (n, 4), optional
+        The end effector's orientation at each point of ``demo``
+        (``world_R_ee``), unit quaternions scalar-last ``(x, y, z, w)``.
     guide_rms_error, guide_max_error : float
         ``demo`` against ``guide``, [m].
     duration : float
@@ -475,6 +492,7 @@ class TeachResult(Message, ErrorCoded):
     message: str = ""
     robot: RobotName
     demo: Points | None = None
+    orientation: Quaternions | None = None
     guide_rms_error: NonNegative = 0.0
     guide_max_error: NonNegative = 0.0
     duration: NonNegative = 0.0

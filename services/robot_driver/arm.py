@@ -193,6 +193,11 @@ class Arm:
             [sim_robot.ee_position(self.robot, row, self._data) for row in q]
         ).reshape(-1, 3)
 
+    def ee_rotations(self, q: FloatArray) -> FloatArray:
+        """Return the end-effector rotations ``world_R_ee`` (n, 3, 3) of q (n, nq)."""
+        poses = [sim_robot.ee_pose(self.robot, row, self._data) for row in q]
+        return np.array(poses).reshape(-1, 4, 4)[:, :3, :3]
+
     # --- stepping ------------------------------------------------------------
 
     def advance(self, n_steps: int = STATE_PERIOD_STEPS) -> Outcome | None:
@@ -363,8 +368,10 @@ class Arm:
         self.sim_time += self.dt
 
     def _record_teach(self, run: Run, q_ref: FloatArray) -> None:
+        pose = self.sim.ee_pose()  # a taught demo is a path of poses
         run.recording.add(self.sim.state.q[None], q_ref[None])
-        run.recording.ee.append(self.sim.ee_position()[None])
+        run.recording.ee.append(pose[None, :3, 3])
+        run.recording.ee_rotations.append(pose[None, :3, :3])
 
     def _hand_force(self, guide: Guide, t: float) -> FloatArray:
         x = self.sim.ee_position()

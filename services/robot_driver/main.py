@@ -30,7 +30,14 @@ from schemas.robot import (
     TeachRequest,
     TeachResult,
 )
-from schemas.skills import CorrectedDemo, CorrectionPair, LearnReply, Refinement
+from schemas.skills import (
+    CorrectedDemo,
+    CorrectionPair,
+    LearnReply,
+    ModelReply,
+    ModelRequest,
+    Refinement,
+)
 from schemas.vocabulary import RobotModel
 from services.common.health import announce, wait_for_shutdown
 from services.common.settings import (
@@ -50,7 +57,12 @@ from services.robot_driver.arm import Arm
 from services.robot_driver.driver import Driver
 from services.robot_driver.goals import GoalRejected
 from services.robot_driver.progress import Outcome
-from services.robot_driver.results import execute_result, rejected_result, teach_demo
+from services.robot_driver.results import (
+    execute_result,
+    rejected_result,
+    teach_demo,
+    teach_orientations,
+)
 
 log = logging.getLogger("tlgc.robot_driver")
 
@@ -100,6 +112,28 @@ def _refine(
         return None, str(exc)
     log.info("refined %s: revision %d", refinement.name, reply.info.revision)
     return reply.info.revision, ""
+
+
+def _has_orientation(
+    session: zenoh.Session, skill: str, revision: int | None, timeout: float
+) -> bool | str:
+    """Ask the learner whether a skill holds orientations; its error if it cannot.
+
+    A taught demo goes to the learner with its orientations exactly when the
+    skill was learnt with them (the learner refuses them otherwise).
+    """
+    try:
+        reply = request(
+            session,
+            topics.MODEL,
+            ModelRequest(name=skill, revision=revision),
+            ModelReply,
+            timeout=timeout,
+        )
+    except RequestError as exc:
+        log.warning("demo for %s not sent: %s", skill, exc)
+        return str(exc)
+    return reply.info.has_orientation
 
 
 class DriverService:
@@ -241,6 +275,7 @@ class DriverService:
                 duration=outcome.duration,
             )
         demo = teach_demo(outcome, req, goal.compliant_from)
+        turns = Array.from_numpy(teach_orientations(outcome, req, goal.compliant_from))
         guide = req.guide.to_numpy()
         err = np.linalg.norm(demo - guide, axis=1)
         result = TeachResult(
@@ -248,6 +283,7 @@ class DriverService:
             message=outcome.message,
             robot=self.arm.robot.name,
             demo=Array.from_numpy(demo),
+            orientation=turns,
             guide_rms_error=float(np.sqrt(np.mean(err**2))),
             guide_max_error=float(err.max()),
             duration=outcome.duration,
@@ -256,11 +292,18 @@ class DriverService:
             return result
         if self.session is None:
             return result.model_copy(update={"refine_error": "no learner connected"})
+        posed = _has_orientation(
+            self.session, req.skill, req.base_revision, self.refine_timeout_s
+        )
+        if isinstance(posed, str):
+            return result.model_copy(update={"refine_error": posed})
         refinement = Refinement(
             name=req.skill,
             base_revision=req.base_revision,
             correction=CorrectedDemo(
-                demo=Array.from_numpy(demo), replace_index=req.replace_index
+                demo=Array.from_numpy(demo),
+                orientation=turns if posed else None,
+                replace_index=req.replace_index,
             ),
         )
         revision, error = _refine(self.session, refinement, self.refine_timeout_s)

@@ -2,7 +2,8 @@
 
 The spec of a goal (:class:`~services.robot_driver.goals.GoalSpec`) is frozen;
 what changes while it runs is here. Joint rows are ``(n, nq)`` [rad], end-effector
-rows ``(n, 3)`` [m], one per simulation step.
+rows ``(n, 3)`` [m] and its rotations ``(n, 3, 3)`` (``world_R_ee``), one per
+simulation step.
 """
 
 from __future__ import annotations
@@ -61,11 +62,14 @@ class Recording:
         The reference of each step [rad].
     ee : list of ndarray, each (m, 3)
         End-effector positions after each step [m] (teach goals only).
+    ee_rotations : list of ndarray, each (m, 3, 3)
+        End-effector rotations ``world_R_ee`` after each step (teach goals only).
     """
 
     q: list[FloatArray] = field(default_factory=list)
     ref: list[FloatArray] = field(default_factory=list)
     ee: list[FloatArray] = field(default_factory=list)
+    ee_rotations: list[FloatArray] = field(default_factory=list)
 
     def add(self, q: FloatArray, ref: FloatArray) -> None:
         """Append rows of positions and their reference, both (m, nq)."""
@@ -121,6 +125,8 @@ class Outcome:
         The reference at each recorded step [rad].
     ee : ndarray, shape (n, 3), optional
         End effector at each step [m] (recorded by teach goals).
+    ee_rotations : ndarray, shape (n, 3, 3), optional
+        ``world_R_ee`` at each step (recorded by teach goals, with ``ee``).
     final_q : ndarray, shape (nq,)
         [rad].
     max_error : float
@@ -143,6 +149,7 @@ class Outcome:
     max_error: float
     q_start: FloatArray
     compliance: Compliance | None = None
+    ee_rotations: FloatArray | None = None
 
 
 def outcome_of(run: Run, final_q: FloatArray, dt: float) -> Outcome:
@@ -173,6 +180,9 @@ def outcome_of(run: Run, final_q: FloatArray, dt: float) -> Outcome:
         max_error=run.progress.max_error,
         q_start=run.q_start,
         compliance=run.spec.compliance,
+        ee_rotations=(
+            np.concatenate(recording.ee_rotations) if recording.ee_rotations else None
+        ),
     )
 
 
