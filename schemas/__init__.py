@@ -2,11 +2,11 @@
 
 ``schemas.base`` holds the message base and the codecs, ``schemas.topics`` the
 key expressions, ``schemas.registry`` which message travels where; the messages
-themselves are in ``skills`` (learner), ``world`` (perception), ``robot``
-(drivers), ``reproduction`` and ``system`` (errors, status); ``orientation``
-holds the quaternion they share (scalar-last ``(x, y, z, w)``) and ``fields``
-the field types (names, ids, times). This package never imports ``tlgc`` or
-``services``.
+themselves are in ``skills`` (learner), ``refinement`` (a skill's
+corrections), ``world`` (perception), ``robot`` (drivers), ``reproduction`` and
+``system`` (errors, status); ``orientation`` holds the quaternion they share
+(scalar-last ``(x, y, z, w)``) and ``fields`` the field types (names, ids,
+times). This package never imports ``tlgc`` or ``services``.
 
 ``import schemas`` loads nothing but this file: each public name below is
 imported from its module on first use (PEP 562), so a command that needs two
@@ -30,6 +30,7 @@ if TYPE_CHECKING:
         to_wire,
     )
     from schemas.orientation import Quaternion
+    from schemas.refinement import CorrectedDemo, CorrectionPair, Refinement
     from schemas.reproduction import Generalization, ReproduceReply, ReproduceRequest
     from schemas.robot import (
         CancelReply,
@@ -46,8 +47,6 @@ if TYPE_CHECKING:
         Tracking,
     )
     from schemas.skills import (
-        CorrectedDemo,
-        CorrectionPair,
         CylinderGeometry,
         DeleteReply,
         DeleteRequest,
@@ -58,7 +57,6 @@ if TYPE_CHECKING:
         ModelReply,
         ModelRequest,
         ModelUpdate,
-        Refinement,
         SkillInfo,
         SkillList,
     )
@@ -98,10 +96,9 @@ _HOMES: Final[dict[str, tuple[str, ...]]] = {
         "Tracking",
     ),
     "schemas.orientation": ("Quaternion",),
+    "schemas.refinement": ("CorrectedDemo", "CorrectionPair", "Refinement"),
     "schemas.reproduction": ("Generalization", "ReproduceReply", "ReproduceRequest"),
     "schemas.skills": (
-        "CorrectedDemo",
-        "CorrectionPair",
         "CylinderGeometry",
         "DeleteReply",
         "DeleteRequest",
@@ -112,7 +109,6 @@ _HOMES: Final[dict[str, tuple[str, ...]]] = {
         "ModelReply",
         "ModelRequest",
         "ModelUpdate",
-        "Refinement",
         "SkillInfo",
         "SkillList",
     ),

@@ -14,6 +14,7 @@ from typing import Final, Literal
 
 from schemas import topics
 from schemas.base import Message
+from schemas.refinement import Refinement
 from schemas.reproduction import ReproduceReply, ReproduceRequest
 from schemas.robot import (
     CancelReply,
@@ -33,7 +34,6 @@ from schemas.skills import (
     ModelReply,
     ModelRequest,
     ModelUpdate,
-    Refinement,
     SkillList,
 )
 from schemas.system import ErrorReply, ServiceStatus, StatusRequest

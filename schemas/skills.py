@@ -1,4 +1,4 @@
-"""Messages of the learner: learn, list, get, delete and refine skills.
+"""Messages of the learner: learn, list, get and delete skills.
 
 A skill is a named generalized cylinder with numbered revisions (1, 2, ...).
 Learning a name again, or refining it, adds a revision; deleting removes every
@@ -11,13 +11,14 @@ scalar-last ``(x, y, z, w)`` as ROS, Foxglove and scipy, one row per point
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Annotated, Literal, TypeAlias
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field, model_validator
 
 from schemas.base import Array, Message, Model, Points, shaped
 from schemas.fields import RequestId, Revision, SkillName, StampNs, Times
 from schemas.orientation import Quaternions
+from schemas.refinement import MAX_CORRECTIONS, CorrectionPair
 from schemas.vocabulary import Alignment, Profile, SectionKind
 
 if TYPE_CHECKING:  # numpy is imported where arrays are built, not with the messages
@@ -25,8 +26,6 @@ if TYPE_CHECKING:  # numpy is imported where arrays are built, not with the mess
     import numpy.typing as npt
 
 __all__ = [
-    "CorrectedDemo",
-    "CorrectionPair",
     "CylinderGeometry",
     "DeleteReply",
     "DeleteRequest",
@@ -37,18 +36,15 @@ __all__ = [
     "ModelReply",
     "ModelRequest",
     "ModelUpdate",
-    "Refinement",
     "SkillInfo",
     "SkillList",
 ]
 
 # Lengths of the lists in the learner's messages, bounded like arrays so that a
 # long list is refused before its items are validated. What a skill needs: a
-# handful of demonstrations (the paper uses 3 to 10) and few corrections, whose
-# cost grows with their cube (applying them tries every set of up to three:
-# 92 sets for 8 pairs, 1350 for 20).
+# handful of demonstrations (the paper uses 3 to 10) and few corrections
+# (schemas.refinement.MAX_CORRECTIONS).
 MAX_DEMOS = 100
-MAX_CORRECTIONS = 8
 
 
 # --- learning ---------------------------------------------------------------
@@ -337,32 +333,6 @@ class CylinderGeometry(Model):
         return self
 
 
-class CorrectionPair(Model):
-    """A reproduction and its correction by the user (paper §6).
-
-    ``tlgc.Correction.from_pair(original, corrected, threshold=threshold,
-    label=label)`` rebuilds the constraint; a ``corrected`` of another length is
-    resampled to the length of ``original``.
-
-    Attributes
-    ----------
-    original : Array, float (K, 3), [m]
-        The reproduction that was played back.
-    corrected : Array, float (K', 3), [m]
-        What the user made of it.
-    threshold : float, optional
-        Correction vectors at or below this length constrain nothing, [m];
-        default tlgc's (1 % of the largest).
-    label : str
-    """
-
-    kind: Literal["pair"] = "pair"
-    original: Points
-    corrected: Points
-    threshold: Annotated[float, Field(ge=0)] | None = None
-    label: Annotated[str, Field(max_length=256)] = ""
-
-
 class ModelReply(Message):
     """One revision of a skill.
 
@@ -402,7 +372,7 @@ class DeleteReply(Message):
     deleted_revisions: Annotated[int, Field(ge=1)]
 
 
-# --- events and refinement --------------------------------------------------
+# --- events -----------------------------------------------------------------
 
 
 class ModelUpdate(Message):
@@ -429,60 +399,3 @@ class ModelUpdate(Message):
     stamp_ns: StampNs
     info: SkillInfo | None = None
     seq: Annotated[int, Field(ge=0)] | None = None
-
-
-class CorrectedDemo(Model):
-    """A corrected demonstration: appended, or replacing demo ``replace_index``.
-
-    Attributes
-    ----------
-    demo : Array, float (n, 3), [m]
-    orientation : Array, float (n, 4), optional
-        The tool's orientation at each point of ``demo`` (``world_R_tool``, unit
-        quaternions scalar-last ``(x, y, z, w)``): required by a skill with
-        orientation, refused by one without.
-    replace_index : int, optional
-        Index of the demonstration it replaces; None appends it.
-    """
-
-    kind: Literal["demo"] = "demo"
-    demo: Points
-    orientation: Quaternions | None = None
-    replace_index: Annotated[int, Field(ge=0)] | None = None
-
-    @model_validator(mode="after")
-    def _check_orientation(self) -> CorrectedDemo:
-        n = self.demo.shape[0]
-        if self.orientation is not None and self.orientation.shape[0] != n:
-            raise ValueError(
-                f"orientation has {self.orientation.shape[0]} quaternions, demo {n} "
-                "points"
-            )
-        return self
-
-
-Correction: TypeAlias = Annotated[
-    CorrectedDemo | CorrectionPair, Field(discriminator="kind")
-]
-
-
-class Refinement(Message):
-    """Refine a skill, making a new revision (paper §6).
-
-    Attributes
-    ----------
-    name : str
-    base_revision : int, optional
-        The revision the correction was made against; the refinement is refused
-        if the skill has moved on. None applies it to the latest revision.
-    correction : CorrectedDemo or CorrectionPair
-        Told apart by ``kind``: ``"demo"`` or ``"pair"``.
-    request_id : str, optional
-        Client-generated id; the learner answers a repeat with the first outcome.
-    """
-
-    schema_version: Literal[1] = 1
-    name: SkillName
-    base_revision: Revision | None = None
-    correction: Correction
-    request_id: RequestId | None = None

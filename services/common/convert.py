@@ -15,12 +15,8 @@ import msgpack
 
 import tlgc
 from schemas.base import Array
-from schemas.skills import (
-    CorrectionPair,
-    CylinderGeometry,
-    EncodeOptions,
-    LearnRequest,
-)
+from schemas.refinement import CorrectionPair
+from schemas.skills import CylinderGeometry, EncodeOptions, LearnRequest
 
 ORIENTATION_MEMBER: Final = "orientation/mean.npy"
 

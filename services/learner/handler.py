@@ -9,9 +9,8 @@ import time
 from collections.abc import Callable
 
 import tlgc
+from schemas.refinement import CorrectedDemo, CorrectionPair, Refinement
 from schemas.skills import (
-    CorrectedDemo,
-    CorrectionPair,
     DeleteReply,
     DeleteRequest,
     EncodeOptions,
@@ -21,7 +20,6 @@ from schemas.skills import (
     ModelReply,
     ModelRequest,
     ModelUpdate,
-    Refinement,
     SkillInfo,
     SkillList,
 )

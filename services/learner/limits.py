@@ -18,14 +18,8 @@ import numpy as np
 import numpy.typing as npt
 
 import tlgc
-from schemas.skills import (
-    MAX_CORRECTIONS,
-    MAX_DEMOS,
-    CorrectedDemo,
-    CorrectionPair,
-    EncodeOptions,
-    LearnRequest,
-)
+from schemas.refinement import MAX_CORRECTIONS, CorrectedDemo, CorrectionPair
+from schemas.skills import MAX_DEMOS, EncodeOptions, LearnRequest
 
 __all__ = [
     "MAX_ALIGNED_SAMPLES",

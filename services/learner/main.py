@@ -16,13 +16,13 @@ import zenoh
 from pydantic import Field
 
 from schemas import topics
+from schemas.refinement import Refinement
 from schemas.skills import (
     DeleteRequest,
     LearnRequest,
     ListSkillsRequest,
     ModelRequest,
     ModelUpdate,
-    Refinement,
 )
 from services.common.health import announce, wait_for_shutdown
 from services.common.settings import ServiceSettings, configure_logging

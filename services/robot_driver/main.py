@@ -20,6 +20,7 @@ from pydantic import Field
 import sim_robot
 from schemas import topics
 from schemas.base import Array
+from schemas.refinement import CorrectedDemo, CorrectionPair, Refinement
 from schemas.robot import (
     CancelReply,
     CancelRequest,
@@ -30,14 +31,7 @@ from schemas.robot import (
     TeachRequest,
     TeachResult,
 )
-from schemas.skills import (
-    CorrectedDemo,
-    CorrectionPair,
-    LearnReply,
-    ModelReply,
-    ModelRequest,
-    Refinement,
-)
+from schemas.skills import LearnReply, ModelReply, ModelRequest
 from schemas.vocabulary import RobotModel
 from services.common.health import announce, wait_for_shutdown
 from services.common.settings import (

@@ -1,0 +1,114 @@
+"""Messages that refine a skill: a corrected demonstration or a correction pair.
+
+A refinement makes a new revision of a skill (paper §6): a corrected
+demonstration re-encodes it, an original/corrected pair is kept beside the
+unchanged model as a constraint on its reproductions. Points are rows in [m],
+world frame. Orientations are unit quaternions, scalar-last ``(x, y, z, w)`` as
+ROS, Foxglove and scipy, one row per point
+(:data:`schemas.orientation.Quaternions`).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, TypeAlias
+
+from pydantic import Field, model_validator
+
+from schemas.base import Message, Model, Points
+from schemas.fields import RequestId, Revision, SkillName
+from schemas.orientation import Quaternions
+
+__all__ = [
+    "MAX_CORRECTIONS",
+    "CorrectedDemo",
+    "Correction",
+    "CorrectionPair",
+    "Refinement",
+]
+
+# Correction pairs a skill keeps. Their cost grows with their cube (applying
+# them tries every set of up to three: 92 sets for 8 pairs, 1350 for 20).
+MAX_CORRECTIONS = 8
+
+
+class CorrectionPair(Model):
+    """A reproduction and its correction by the user (paper §6).
+
+    ``tlgc.Correction.from_pair(original, corrected, threshold=threshold,
+    label=label)`` rebuilds the constraint; a ``corrected`` of another length is
+    resampled to the length of ``original``.
+
+    Attributes
+    ----------
+    original : Array, float (K, 3), [m]
+        The reproduction that was played back.
+    corrected : Array, float (K', 3), [m]
+        What the user made of it.
+    threshold : float, optional
+        Correction vectors at or below this length constrain nothing, [m];
+        default tlgc's (1 % of the largest).
+    label : str
+    """
+
+    kind: Literal["pair"] = "pair"
+    original: Points
+    corrected: Points
+    threshold: Annotated[float, Field(ge=0)] | None = None
+    label: Annotated[str, Field(max_length=256)] = ""
+
+
+class CorrectedDemo(Model):
+    """A corrected demonstration: appended, or replacing demo ``replace_index``.
+
+    Attributes
+    ----------
+    demo : Array, float (n, 3), [m]
+    orientation : Array, float (n, 4), optional
+        The tool's orientation at each point of ``demo`` (``world_R_tool``, unit
+        quaternions scalar-last ``(x, y, z, w)``): required by a skill with
+        orientation, refused by one without.
+    replace_index : int, optional
+        Index of the demonstration it replaces; None appends it.
+    """
+
+    kind: Literal["demo"] = "demo"
+    demo: Points
+    orientation: Quaternions | None = None
+    replace_index: Annotated[int, Field(ge=0)] | None = None
+
+    @model_validator(mode="after")
+    def _check_orientation(self) -> CorrectedDemo:
+        n = self.demo.shape[0]
+        if self.orientation is not None and self.orientation.shape[0] != n:
+            raise ValueError(
+                f"orientation has {self.orientation.shape[0]} quaternions, demo {n} "
+                "points"
+            )
+        return self
+
+
+Correction: TypeAlias = Annotated[
+    CorrectedDemo | CorrectionPair, Field(discriminator="kind")
+]
+
+
+class Refinement(Message):
+    """Refine a skill, making a new revision (paper §6).
+
+    Attributes
+    ----------
+    name : str
+    base_revision : int, optional
+        The revision the correction was made against; the refinement is refused
+        if the skill has moved on. None applies it to the latest revision.
+    correction : CorrectedDemo or CorrectionPair
+        Told apart by ``kind``: ``"demo"`` or ``"pair"``.
+    request_id : str, optional
+        Client-generated id; the learner answers a repeat with the first outcome.
+    """
+
+    schema_version: Literal[1] = 1
+    name: SkillName
+    base_revision: Revision | None = None
+    correction: Correction
+    request_id: RequestId | None = None
