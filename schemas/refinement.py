@@ -5,7 +5,8 @@ demonstration re-encodes it, an original/corrected pair is kept beside the
 unchanged model as a constraint on its reproductions. Points are rows in [m],
 world frame. Orientations are unit quaternions, scalar-last ``(x, y, z, w)`` as
 ROS, Foxglove and scipy, one row per point
-(:data:`schemas.orientation.Quaternions`).
+(:data:`schemas.orientation.Quaternions`); a skill learnt with orientations
+needs them in its corrections, one without refuses them.
 """
 
 from __future__ import annotations
@@ -35,8 +36,10 @@ class CorrectionPair(Model):
     """A reproduction and its correction by the user (paper §6).
 
     ``tlgc.Correction.from_pair(original, corrected, threshold=threshold,
-    label=label)`` rebuilds the constraint; a ``corrected`` of another length is
-    resampled to the length of ``original``.
+    label=label, original_orientations=..., corrected_orientations=...,
+    angle_threshold=angle_threshold)`` rebuilds the constraint; a ``corrected``
+    of another length is resampled to the length of ``original`` (its
+    orientations on the sphere, with it).
 
     Attributes
     ----------
@@ -44,8 +47,20 @@ class CorrectionPair(Model):
         The reproduction that was played back.
     corrected : Array, float (K', 3), [m]
         What the user made of it.
+    original_orientations : Array, float (K, 4), optional
+        The tool's orientation (``world_R_tool``) at each point of
+        ``original``, unit quaternions scalar-last ``(x, y, z, w)``: required
+        by a skill with orientation, refused by one without; with
+        ``corrected_orientations`` or not at all.
+    corrected_orientations : Array, float (K', 4), optional
+        The orientation the user held at each point of ``corrected``, as
+        ``original_orientations``. Where it is turned from the original by
+        more than ``angle_threshold``, later reproductions take it.
     threshold : float, optional
         Correction vectors at or below this length constrain nothing, [m];
+        default tlgc's (1 % of the largest).
+    angle_threshold : float, optional
+        Turns at or below this angle leave the orientation free, [rad];
         default tlgc's (1 % of the largest).
     label : str
     """
@@ -53,8 +68,38 @@ class CorrectionPair(Model):
     kind: Literal["pair"] = "pair"
     original: Points
     corrected: Points
+    original_orientations: Quaternions | None = None
+    corrected_orientations: Quaternions | None = None
     threshold: Annotated[float, Field(ge=0)] | None = None
+    angle_threshold: Annotated[float, Field(ge=0)] | None = None
     label: Annotated[str, Field(max_length=256)] = ""
+
+    @model_validator(mode="after")
+    def _check_orientations(self) -> CorrectionPair:
+        before, after = self.original_orientations, self.corrected_orientations
+        if (before is None) != (after is None):
+            given, missing = (
+                ("original_orientations", "corrected_orientations")
+                if after is None
+                else ("corrected_orientations", "original_orientations")
+            )
+            raise ValueError(f"{given} needs {missing}: pass both or neither")
+        for field, turns, points in (
+            ("original_orientations", before, self.original),
+            ("corrected_orientations", after, self.corrected),
+        ):
+            if turns is not None and turns.shape[0] != points.shape[0]:
+                path = field.split("_")[0]
+                raise ValueError(
+                    f"{field} has {turns.shape[0]} quaternions, {path} "
+                    f"{points.shape[0]} points"
+                )
+        return self
+
+    @property
+    def has_orientation(self) -> bool:
+        """The pair carries orientations (a correction of a posed skill)."""
+        return self.original_orientations is not None
 
 
 class CorrectedDemo(Model):
