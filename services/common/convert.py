@@ -97,14 +97,24 @@ def corrections_from_bytes(data: bytes) -> list[CorrectionPair]:
 def correction(pair: CorrectionPair) -> tlgc.Correction:
     """Return the tlgc constraint of a correction pair.
 
+    A pair with orientations gives a correction that also imposes the taught
+    orientations where the teacher turned the tool (``Correction.turned``).
+
     Raises
     ------
     tlgc.InvalidInput
         If tlgc refuses the pair.
     """
+
+    def turns(field: Array | None) -> Any:
+        return None if field is None else field.to_numpy()
+
     return tlgc.Correction.from_pair(
         pair.original.to_numpy(),
         pair.corrected.to_numpy(),
         threshold=pair.threshold,
         label=pair.label,
+        original_orientations=turns(pair.original_orientations),
+        corrected_orientations=turns(pair.corrected_orientations),
+        angle_threshold=pair.angle_threshold,
     )

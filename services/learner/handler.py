@@ -180,9 +180,10 @@ class Learner:
         or ``tlgc.replace_demo``); the correction pairs kept so far stay while
         the number of directrix points is unchanged. An original/corrected pair
         is validated by ``tlgc.Correction.from_pair`` and kept beside the
-        unchanged model. With ``base_revision`` the skill must still be at that
-        revision; without, the correction applies to the latest, retrying if
-        another change lands meanwhile.
+        unchanged model; it carries orientations exactly when the skill does.
+        With ``base_revision`` the skill must still be at that revision;
+        without, the correction applies to the latest, retrying if another
+        change lands meanwhile.
 
         The correction is checked against the model before anything is stored
         (a pair must correct a reproduction of it, and hold together with the
@@ -241,6 +242,7 @@ class Learner:
             n_points=base.record.n_points,
             options=EncodeOptions.model_validate_json(base.record.options),
             n_corrections=len(pairs),
+            has_orientation=_convert.has_orientation(base.model),
         )
         if isinstance(correction, CorrectionPair):
             pairs.append(correction)

@@ -158,6 +158,29 @@ def check_learn(req: LearnRequest) -> None:
     check_options(req.options, len(req.demos), n_points)
 
 
+def _check_pair_orientations(pair: CorrectionPair, has_orientation: bool) -> None:
+    """Refuse a pair whose orientations do not match the skill's.
+
+    Raises
+    ------
+    tlgc.InvalidInput
+        Naming ``correction.original_orientations``: missing for a skill learnt
+        with orientations, or given for one without.
+    """
+    if has_orientation and not pair.has_orientation:
+        raise tlgc.InvalidInput(
+            "correction.original_orientations and correction.corrected_orientations "
+            "are missing, but the skill was learnt with orientations: a pair "
+            "corrects its poses (unit quaternions x, y, z, w)"
+        )
+    if pair.has_orientation and not has_orientation:
+        raise tlgc.InvalidInput(
+            "correction.original_orientations and correction.corrected_orientations "
+            "were given, but the skill was learnt without orientations: send the "
+            "positions only"
+        )
+
+
 def check_correction(
     correction: CorrectedDemo | CorrectionPair,
     *,
@@ -165,6 +188,7 @@ def check_correction(
     n_points: int,
     options: EncodeOptions,
     n_corrections: int,
+    has_orientation: bool = False,
 ) -> None:
     """Refuse a correction that does not fit the model it refines, or its limits.
 
@@ -177,6 +201,9 @@ def check_correction(
         The model's (a corrected demo re-encodes with them).
     n_corrections : int
         Correction pairs the model already has.
+    has_orientation : bool
+        The model holds orientations: a pair must carry them, and must not
+        otherwise (tlgc checks a corrected demo's itself).
 
     Raises
     ------
@@ -189,6 +216,7 @@ def check_correction(
                 f"correction.original has {len(original)} points but the model has "
                 f"{n_points}; a pair corrects a reproduction of this model"
             )
+        _check_pair_orientations(correction, has_orientation)
         check_points(original, "correction.original")
         corrected = correction.corrected.to_numpy()
         check_points(corrected, "correction.corrected")
