@@ -315,10 +315,13 @@ class Reproduction:
                 return reply.model_copy(update={"approach_result": approach_result})
         refine = None
         if req.refine:
+            # A skill with orientation gets its correction as poses: the
+            # driver turns these by what the teacher's hand turned.
             refine = RefineTarget(
                 skill=req.skill,
                 base_revision=reply.revision,
                 original=reply.cartesian_path,
+                original_orientations=reply.orientations,
                 path_times=reply.path_times,
             )
         result = self._send(

@@ -229,3 +229,42 @@ def test_a_malformed_start_orientation_is_refused_at_decoding(
         ).orientations
         is not None
     )
+
+
+@pytest.mark.parametrize("skill", ["pour", "reach"])
+def test_a_refined_execution_sends_the_reproduced_orientations_to_the_driver(
+    skill: str,
+) -> None:
+    goals: list[ExecuteRequest] = []
+
+    def execute(robot: str, goal: ExecuteRequest, timeout: float) -> ExecuteResult:
+        goals.append(goal)
+        return ExecuteResult(code="success", robot=robot, goal_id=goal.goal_id)
+
+    service = Reproduction(planner(), fetch, execute, clock=lambda: 0.0)
+    state = RobotState(
+        robot=ROBOT,
+        stamp_ns=0,
+        sim_time=0.0,
+        joint_names=list(planner().robot(ROBOT).joint_names),
+        positions=list(workspace.READY[ROBOT]),
+        velocities=[0.0] * len(workspace.READY[ROBOT]),
+        ee_position=(0.0, 0.0, 0.0),
+        ee_orientation=Quaternion.identity(),
+    )
+    service.on_state(state)
+    start = start_of(models()[skill])
+    reply = service.reproduce(
+        ReproduceRequest(
+            skill=skill, robot=ROBOT, start=start, execute=True, refine=True
+        )
+    )
+    target = goals[-1].refine
+    assert target is not None
+    assert target.original == reply.cartesian_path
+    if skill == "pour":
+        # The orientations the skill was reproduced with: the driver turns them.
+        assert reply.orientations is not None
+        assert target.original_orientations == reply.orientations
+    else:
+        assert target.original_orientations is None
