@@ -210,9 +210,15 @@ class DriverService:
             return result.model_copy(update={"refine_error": why})
         if self.session is None:
             return result.model_copy(update={"refine_error": "no learner connected"})
+        # With the original's orientations, the pair carries the turned ones
+        # too (ExecuteResult.corrected_orientations): a correction of poses.
+        turned = result.corrected_orientations
+        posed = target.original_orientations is not None and turned is not None
         pair = CorrectionPair(
             original=target.original,
             corrected=Array.from_numpy(corrected),
+            original_orientations=target.original_orientations if posed else None,
+            corrected_orientations=turned if posed else None,
             threshold=target.threshold,
             label=target.label or f"kinesthetic correction on {self.arm.robot.name}",
         )

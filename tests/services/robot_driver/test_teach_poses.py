@@ -11,6 +11,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ import sim_robot
 import tlgc
 from schemas import topics
 from schemas.base import Array
+from schemas.refinement import CorrectionPair, Refinement
 from schemas.robot import (
     Compliance,
     ExecuteRequest,
@@ -39,6 +41,7 @@ from services.common.transport import open_client, request
 from services.learner.handler import Learner
 from services.learner.main import LearnerSettings, serve_learner
 from services.learner.store import SqliteModelStore
+from services.robot_driver import main as driver_main
 from services.robot_driver.arm import Arm
 from services.robot_driver.driver import Driver
 from services.robot_driver.main import DriverService
@@ -180,6 +183,50 @@ def test_a_correction_without_original_orientations_has_none(
     result, corrected = execute_result(arm, outcome, positional, wall_time=0.0)
     assert corrected is not None
     assert result.corrected_orientations is None
+
+
+@pytest.mark.parametrize("posed", [True, False], ids=["poses", "positions"])
+def test_the_driver_sends_the_correction_with_its_orientations(
+    robot: sim_robot.Robot, posed: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    sent: list[Refinement] = []
+
+    def refine(
+        session: object, refinement: Refinement, timeout: float
+    ) -> tuple[int | None, str]:
+        sent.append(refinement)
+        return 2, ""
+
+    monkeypatch.setattr(driver_main, "_refine", refine)
+    arm = Arm(robot)
+    req, _ = _push(robot, arm)
+    assert req.refine is not None
+    if not posed:
+        req = req.model_copy(
+            update={
+                "refine": req.refine.model_copy(update={"original_orientations": None})
+            }
+        )
+    assert req.refine is not None
+    driver = Driver(arm, lambda _state: None, time_scale=20.0)
+    learner = cast(zenoh.Session, object())  # never used: _refine is the stand-in
+    service = DriverService(driver, learner)
+    driver.start()
+    try:
+        result = service.execute(req)
+    finally:
+        driver.close()
+    assert result.code == "success", result.message
+    assert (result.refined_revision, result.refine_error) == (2, "")
+    (refinement,) = sent
+    pair = refinement.correction
+    assert isinstance(pair, CorrectionPair)
+    assert pair.original == req.refine.original
+    assert pair.corrected == result.corrected
+    # The original's orientations, and the ones the hand turned them to.
+    assert pair.original_orientations == req.refine.original_orientations
+    assert pair.corrected_orientations == result.corrected_orientations
+    assert pair.has_orientation is posed
 
 
 def test_a_refine_target_refuses_orientations_that_do_not_fit_its_path() -> None:
