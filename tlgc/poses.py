@@ -86,9 +86,8 @@ def start_offsets(
     tube = tube_of(model, "start_orientation")
     if start is None:
         return np.zeros((k, 3)), np.zeros(k)
-    frame0 = _frames(model)[0]
-    local = quat.multiply(quat.conjugate(frame0), start)
-    offset = quat.log(quat.multiply(quat.conjugate(tube.mean[0]), local))
+    # m_0^-1 F_0^-1 q_0 = (F_0 m_0)^-1 q_0.
+    offset = quat.log(quat.multiply(quat.conjugate(_world_mean(model)[0]), start))
     size = np.linalg.norm(offset, axis=1)
     eta0 = size / tube.spread[0]
     far = eta0 > 1.0 + _EDGE_SLACK
@@ -132,12 +131,12 @@ def reproduce_orientations(
     direction, raw = start_offsets(model, start, k, outside)
     eta0 = np.minimum(raw, 1.0)
     half = 0.5 * ratios(model, eta0, strategy, eta_f, gamma) * tube.spread
-    # exp(angle * direction) for a unit direction; its w = cos(angle / 2) >= 0, so
-    # the product with the (sign-continuous) world mean stays sign-continuous.
-    offset = np.empty((k, model.n_points, 4))
-    offset[..., :3] = np.sin(half)[..., None] * direction[:, None, :]
-    offset[..., 3] = np.cos(half)
-    out = quat.multiply(_world_mean(model)[None], offset)
+    # W exp(angle u) = cos(angle / 2) W + sin(angle / 2) W (u, 0) for a unit u,
+    # and W (u, 0) is linear in u: sum_c u_c W (e_c, 0). cos(angle / 2) >= 0, so
+    # the result keeps the (sign-continuous) world mean's signs.
+    world, axes = _world_mean(model), _mean_axes(model)
+    turned = np.tensordot(direction, axes, axes=(1, 0))  # (k, n_points, 4)
+    out = np.cos(half)[..., None] * world[None] + np.sin(half)[..., None] * turned
     if start is not None:
         # The first sample is the start itself, not its round trip (with the
         # sign that keeps the sequence continuous).
@@ -163,6 +162,18 @@ def _world_mean(model: GeneralizedCylinder) -> FloatArray:
         mean = quat.continuous(quat.multiply(_frames(model), tube.mean), axis=0)
         mean.setflags(write=False)
         cached = model._cache["world_mean"] = mean
+    return cached  # type: ignore[return-value]
+
+
+def _mean_axes(model: GeneralizedCylinder) -> FloatArray:
+    """Return ``W_i (e_c, 0)`` for the unit axes ``e_c``, (3, n_points, 4), once."""
+    cached = model._cache.get("mean_axes")
+    if cached is None:
+        pure = np.zeros((3, 1, 4))
+        pure[[0, 1, 2], 0, [0, 1, 2]] = 1.0
+        cached = quat.multiply(_world_mean(model)[None], pure)
+        cached.setflags(write=False)
+        model._cache["mean_axes"] = cached
     return cached  # type: ignore[return-value]
 
 
