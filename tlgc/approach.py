@@ -47,7 +47,12 @@ _ROUND_OFF = 1e-12
 
 
 def _tolerance(model: GeneralizedCylinder) -> float:
-    return _ROUND_OFF * max(float(np.abs(model.directrix).max()), 1.0)
+    cached = model._cache.get("round_off")
+    if isinstance(cached, float):
+        return cached
+    tol = _ROUND_OFF * max(float(np.abs(model.directrix).max()), 1.0)
+    model._cache["round_off"] = tol
+    return tol
 
 
 def start_band(model: GeneralizedCylinder) -> tuple[float, float]:

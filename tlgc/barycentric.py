@@ -1,22 +1,36 @@
-"""Generalized barycentric coordinates of a start among the demonstrations' starts.
+"""Barycentric coordinates of a start among the demonstrations' starts.
 
-Notation: ``q_j`` (j = 1..n) are the demonstrations' first (kept) samples in the
-first section's (n, b) plane, ``q`` a start there, both ``(x, y)`` in [m]. The
-*start hull* ``H`` is the convex hull of the ``q_j``. Inside ``H`` a start gets
-the piecewise-linear barycentric coordinates of the Delaunay triangulation of
-the ``q_j``: ``w >= 0``, ``sum w = 1`` and ``sum w_j q_j = q`` (linear
-precision), so every demonstration's own start gets exactly its own weight
-``e_j`` (mean-value coordinates of the hull polygon would not: a demonstration
-whose start is inside the hull would never be reproduced). Outside ``H``,
-:func:`start_weights` answers the weights of ``p_H``, the point of ``H``
-nearest ``q``, and the fraction ``beta`` of the way from ``p_H`` to where the
-ray from ``p_H`` through ``q`` leaves the first section: ``q = (1 - beta) p_H +
-beta g`` (:mod:`tlgc.correspondence` blends the two reproductions the same way).
+Notation: ``Q_j = (z_j, x_j, y_j)`` (j = 1..n) are the demonstrations' first
+(kept) samples in the first section's frame (``z`` the depth along its tangent,
+``(x, y)`` in its (n, b) plane), ``P = (z, q)`` a start there, [m]. The
+*start hull* ``H`` is the convex hull of the ``Q_j``; its *shadow* ``H_2`` is
+that of the ``q_j`` in the plane.
 
-Degenerate sets: collinear starts (two demonstrations, or starts on a line)
-make ``H`` a segment, with the 1-D piecewise-linear coordinates along it;
-coincident starts make it a point, with equal weights ``1/n``. Every other
-start is outside ``H`` as above; no case divides by zero.
+The coordinates are the piecewise-linear barycentric coordinates of a Delaunay
+triangulation of the ``Q_j`` (``w >= 0``, ``sum w = 1``, ``sum w_j Q_j = P``:
+linear precision, so every demonstration's own start gets exactly its own
+weight ``e_j``, and a start that is a convex blend of the demonstrations' starts
+gets that blend's weights wherever they are unique) of the point ``P*`` of
+``H`` that stands for ``P``:
+
+* its plane position is ``q`` if ``q`` lies in ``H_2``, else the point ``p_H`` of
+  ``H_2`` nearest ``q``;
+* its depth is ``z`` moved into the depths ``H`` spans there, ``[z_lo, z_hi]``
+  (a start at another depth keeps its place in the plane; the join of
+  :mod:`tlgc.approach` takes it to the path along the first tangent).
+
+So the weights are continuous in the start and depend on nothing but the start
+and the demonstrations. Where the ``Q_j`` span only a plane (three
+demonstrations, or starts on a common plane) the triangulation is that of the
+``q_j`` in the first plane and the depth does not matter; collinear starts (two
+demonstrations, or starts on a line) make ``H_2`` a segment with the 1-D
+piecewise-linear coordinates along it; coincident starts (in the plane) make it
+a point, with equal weights ``1/n``. No case divides by zero.
+
+Outside ``H_2``, :func:`start_weights` also answers the fraction ``beta`` of
+the way from ``p_H`` to where the ray from ``p_H`` through ``q`` leaves the first
+section: ``q = (1 - beta) p_H + beta g`` (:mod:`tlgc.correspondence` blends two
+reproductions the same way).
 """
 
 from __future__ import annotations
@@ -25,43 +39,60 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import Delaunay, QhullError
+from scipy.spatial import ConvexHull, Delaunay, QhullError
 
 from tlgc.cylinder import GeneralizedCylinder
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
-# Starts closer than this to H (relative to the first section's size) are on it.
+# Starts closer than this to H_2 (relative to the first section's size) are on it.
 _ON_HULL = 1e-12
-# Relative spread below which the starts are collinear, or coincide.
-_DEGENERATE = 1e-9
+# Relative spread below which the starts span one dimension fewer.
+_FLAT = 1e-9
+# Relative depth spread below which the starts count as on a plane (a thinner
+# tetrahedron would give ill-conditioned coordinates for nothing).
+_THIN = 1e-6
+# Facets of H whose normal is this close to the plane bound no depth.
+_UPRIGHT = 1e-12
 # Bisection steps for where a ray leaves the first section (2^-45 of its length).
 _BISECTIONS = 45
 
 
 @dataclass(frozen=True)
 class StartHull:
-    """The demonstrations' starts in the first section's plane, triangulated.
+    """The demonstrations' starts in the first frame, triangulated.
 
     Attributes
     ----------
-    points : array, shape (n_demos, 2)
-        ``q_j``, [m].
-    kind : {"triangles", "segment", "point"}
-    triangulation : scipy.spatial.Delaunay or None
-        For ``"triangles"``.
-    edges : array of int, shape (m, 2)
-        Boundary edges of ``H`` (vertex indices): the hull's edges, the
-        consecutive pairs along a segment, or one pair ``(j, j)`` for a point.
+    points : array, shape (n_demos, 3)
+        ``Q_j = (z_j, x_j, y_j)``, [m].
+    kind : {"tetrahedra", "triangles", "segment", "point"}
+    simplices : array of int, shape (m, d + 1)
+        Vertex indices of the triangulation's cells (``d`` = 3, 2, 1, 0).
+    transforms : array, shape (m, d, d)
+        Maps ``P* - origins`` to the first ``d`` barycentric coordinates.
+    origins : array, shape (m, d)
+        Each cell's last vertex, in the triangulation's coordinates.
+    axis : array, shape (2,)
+        The segment's direction in the plane (``"segment"`` only).
+    edges : array of int, shape (e, 2)
+        Boundary edges of ``H_2`` (vertex indices).
+    facets : array, shape (f, 4)
+        ``(a_z, a_x, a_y, b)`` of the facets of ``H`` that bound its depth,
+        ``a . P + b <= 0`` inside (``"tetrahedra"`` only; else empty).
     scale : float
         The first section's largest radius, [m].
     """
 
     points: FloatArray
     kind: str
-    triangulation: Delaunay | None
+    simplices: IntArray
+    transforms: FloatArray
+    origins: FloatArray
+    axis: FloatArray
     edges: IntArray
+    facets: FloatArray
     scale: float
 
 
@@ -71,33 +102,100 @@ def start_hull(model: GeneralizedCylinder) -> StartHull:
     if isinstance(cached, StartHull):
         return cached
     first = model.trimmed_demos[:, 0]
-    q = (first - model.directrix[0]) @ model.frames[0, :, 1:3]
-    scale = float(model.sections.max_radius()[0])
-    centred = q - q.mean(axis=0)
-    sv = np.linalg.svd(centred, compute_uv=False)
-    hull: StartHull
-    n = len(q)
-    if sv[0] <= _DEGENERATE * scale:
-        hull = StartHull(q, "point", None, np.zeros((1, 2), dtype=np.intp), scale)
-    elif sv[1] <= _DEGENERATE * sv[0] or n < 3:
-        hull = _segment(q, scale)
-    else:
-        try:
-            tri = Delaunay(q)
-        except QhullError:
-            hull = _segment(q, scale)
-        else:
-            edges = np.asarray(tri.convex_hull, dtype=np.intp)
-            hull = StartHull(q, "triangles", tri, edges, scale)
+    local = (first - model.directrix[0]) @ model.frames[0]
+    scale = float(model.sections.select(slice(0, 1)).max_radius()[0])
+    hull = _triangulate(local, scale)
     model._cache["start_hull"] = hull
     return hull
 
 
-def _segment(q: FloatArray, scale: float) -> StartHull:
-    direction = np.linalg.svd(q - q.mean(axis=0))[2][0]
-    order = np.argsort(q @ direction, kind="stable")
-    edges = np.column_stack((order[:-1], order[1:])).astype(np.intp)
-    return StartHull(q, "segment", None, edges, scale)
+def _triangulate(local: FloatArray, scale: float) -> StartHull:
+    q = local[:, 1:]
+    n = len(q)
+    flat_sv = np.linalg.svd(q - q.mean(axis=0), compute_uv=False)
+    none = np.zeros((0, 4))
+    if flat_sv[0] <= _FLAT * scale:
+        return StartHull(
+            local,
+            "point",
+            np.arange(n)[None],
+            np.zeros((1, 0, 0)),
+            np.zeros((1, 0)),
+            np.zeros(2),
+            np.zeros((0, 2), dtype=np.intp),
+            none,
+            scale,
+        )
+    if flat_sv[1] <= _FLAT * flat_sv[0] or n < 3:
+        return _segment(local, scale)
+    edges = np.asarray(ConvexHull(q).simplices, dtype=np.intp)
+    sv = np.linalg.svd(local - local.mean(axis=0), compute_uv=False)
+    if n >= 4 and sv[2] > _THIN * sv[0]:
+        try:
+            cells = Delaunay(local)
+        except QhullError:
+            pass
+        else:
+            return StartHull(
+                local,
+                "tetrahedra",
+                np.asarray(cells.simplices, dtype=np.intp),
+                cells.transform[:, :3],
+                cells.transform[:, 3],
+                np.zeros(2),
+                edges,
+                _depth_facets(local, np.asarray(cells.convex_hull)),
+                scale,
+            )
+    try:
+        cells = Delaunay(q)
+    except QhullError:
+        return _segment(local, scale)
+    return StartHull(
+        local,
+        "triangles",
+        np.asarray(cells.simplices, dtype=np.intp),
+        cells.transform[:, :2],
+        cells.transform[:, 2],
+        np.zeros(2),
+        edges,
+        none,
+        scale,
+    )
+
+
+def _segment(local: FloatArray, scale: float) -> StartHull:
+    q = local[:, 1:]
+    axis = np.linalg.svd(q - q.mean(axis=0))[2][0]
+    order = np.argsort(q @ axis, kind="stable")
+    s = q[order] @ axis
+    keep = np.flatnonzero(np.diff(s) > 0.0)
+    simplices = np.column_stack((order[keep], order[keep + 1])).astype(np.intp)
+    step = s[keep + 1] - s[keep]
+    return StartHull(
+        local,
+        "segment",
+        simplices,
+        -1.0 / step[:, None, None],
+        s[keep + 1][:, None],
+        axis,
+        np.column_stack((order[:-1], order[1:])).astype(np.intp),
+        np.zeros((0, 4)),
+        scale,
+    )
+
+
+def _depth_facets(local: FloatArray, triangles: IntArray) -> FloatArray:
+    """Outward plane equations (f, 4) of the hull facets that bound the depth."""
+    a, b, c = (local[triangles[:, i]] for i in range(3))
+    normal = np.cross(b - a, c - a)
+    offset = -np.einsum("fi,fi->f", normal, a)
+    flip = normal @ local.mean(axis=0) + offset > 0.0
+    normal[flip] *= -1.0
+    offset[flip] *= -1.0
+    size = np.linalg.norm(normal, axis=1)
+    keep = np.abs(normal[:, 0]) > _UPRIGHT * size
+    return np.column_stack((normal[keep], offset[keep]))
 
 
 @dataclass(frozen=True)
@@ -107,83 +205,113 @@ class StartWeights:
     Attributes
     ----------
     weights : array, shape (k, n_demos)
-        Convex weights of the start (inside ``H``) or of ``p_H`` (outside).
+        Convex weights of ``P*`` (module notes).
     beta : array, shape (k,)
-        0 inside ``H``; outside, the fraction of the way from ``p_H`` to the
+        0 inside ``H_2``; outside, the fraction of the way from ``p_H`` to the
         first section's boundary ``g``, in (0, 1] for a start inside the
         section, ``> 1`` for one outside it, ``inf`` where ``p_H`` itself is
         outside the section.
     boundary : array, shape (k, 2)
         ``g`` (meaningful where ``0 < beta < inf``), [m].
+    nearest : array, shape (k, 2)
+        ``q`` inside ``H_2``, ``p_H`` outside, [m].
     """
 
     weights: FloatArray
     beta: FloatArray
     boundary: FloatArray
+    nearest: FloatArray
 
 
 def start_weights(
-    model: GeneralizedCylinder, hull: StartHull, q: FloatArray
+    model: GeneralizedCylinder, hull: StartHull, local: FloatArray
 ) -> StartWeights:
-    """Return the weights of starts ``q`` (k, 2) in the first section's plane."""
-    k, n = len(q), len(hull.points)
-    weights = np.zeros((k, n))
-    inside = np.zeros(k, dtype=bool)
-    tri = hull.triangulation
-    if tri is not None:
-        simplex = tri.find_simplex(q)
-        inside = simplex >= 0
-        if inside.any():
-            t = tri.transform[simplex[inside]]
-            b = np.einsum("kij,kj->ki", t[:, :2], q[inside] - t[:, 2])
-            bary = np.column_stack((b, 1.0 - b.sum(axis=1)))
-            bary = np.clip(bary, 0.0, None)
-            bary /= bary.sum(axis=1, keepdims=True)
-            rows = np.flatnonzero(inside)
-            np.add.at(weights, (rows[:, None], tri.simplices[simplex[inside]]), bary)
-    nearest, edge_weights, gap = _nearest_on_hull(hull, q)
-    on_hull = gap <= _ON_HULL * hull.scale
-    use_edge = ~inside
-    weights[use_edge] = edge_weights[use_edge]
+    """Return the weights of starts ``local`` (k, 3): ``(z, x, y)``, first frame."""
+    q = local[:, 1:]
+    k = len(q)
+    nearest, gap = _nearest_in_shadow(hull, q)
+    weights = _coordinates(hull, local[:, 0], nearest)
     beta = np.zeros(k)
     boundary = np.zeros((k, 2))
-    out = use_edge & ~on_hull
-    if out.any():
+    out = np.flatnonzero(gap > _ON_HULL * hull.scale)
+    if len(out):
         g, reach = _exit_point(model, nearest[out], q[out])
         boundary[out] = g
         beta[out] = np.where(np.isfinite(reach), gap[out] / reach, np.inf)
-    return StartWeights(weights, beta, boundary)
+    return StartWeights(weights, beta, boundary, nearest)
 
 
-def _nearest_on_hull(
-    hull: StartHull, q: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Nearest point of H's boundary (k, 2), its weights (k, n), distance (k,)."""
-    k, n = len(q), len(hull.points)
-    a = hull.points[hull.edges[:, 0]]  # (m, 2)
-    e = hull.points[hull.edges[:, 1]] - a
+def _nearest_in_shadow(hull: StartHull, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Nearest point of ``H_2`` (k, 2) to each ``q``, and the distance (k,)."""
+    if hull.kind == "point":
+        centre = hull.points[:, 1:].mean(axis=0)
+        nearest = np.broadcast_to(centre, q.shape).copy()
+        return nearest, np.linalg.norm(q - nearest, axis=1)
+    pts = hull.points[:, 1:]
+    a = pts[hull.edges[:, 0]]
+    e = pts[hull.edges[:, 1]] - a
     length2 = np.einsum("mi,mi->m", e, e)
-    rel = q[:, None, :] - a[None]  # (k, m, 2)
+    rel = q[:, None, :] - a[None]
     s = np.divide(
         np.einsum("kmi,mi->km", rel, e),
         length2,
-        out=np.zeros((k, len(a))),
+        out=np.zeros((len(q), len(a))),
         where=length2 > 0.0,
     )
-    s = np.clip(s, 0.0, 1.0)
-    foot = a[None] + s[..., None] * e[None]
+    foot = a[None] + np.clip(s, 0.0, 1.0)[..., None] * e[None]
     dist = np.linalg.norm(q[:, None, :] - foot, axis=2)
     best = np.argmin(dist, axis=1)
-    rows = np.arange(k)
-    sb = s[rows, best]
+    rows = np.arange(len(q))
+    nearest, gap = foot[rows, best], dist[rows, best]
+    if hull.kind != "segment":
+        # Inside the polygon (on the centre's side of every edge): q itself.
+        centre = pts.mean(axis=0)
+        cross = rel[..., 0] * e[None, :, 1] - rel[..., 1] * e[None, :, 0]
+        ref = (centre - a)[:, 0] * e[:, 1] - (centre - a)[:, 1] * e[:, 0]
+        inside = (cross * np.sign(ref)[None] >= 0.0).all(axis=1)
+        nearest[inside] = q[inside]
+        gap[inside] = 0.0
+    return nearest, gap
+
+
+def _coordinates(hull: StartHull, depth: FloatArray, plane: FloatArray) -> FloatArray:
+    """Weights (k, n) of the points ``P*`` with plane positions on ``H_2``."""
+    k, n = len(plane), len(hull.points)
     weights = np.zeros((k, n))
     if hull.kind == "point":
         weights[:] = 1.0 / n
-        nearest = np.broadcast_to(hull.points.mean(axis=0), (k, 2)).copy()
-        return nearest, weights, np.linalg.norm(q - nearest, axis=1)
-    np.add.at(weights, (rows, hull.edges[best, 0]), 1.0 - sb)
-    np.add.at(weights, (rows, hull.edges[best, 1]), sb)
-    return foot[rows, best], weights, dist[rows, best]
+        return weights
+    if hull.kind == "tetrahedra":
+        z = _clamp_depth(hull, depth, plane)
+        x = np.column_stack((z, plane))
+    elif hull.kind == "triangles":
+        x = plane
+    else:
+        x = (plane @ hull.axis)[:, None]
+    # Barycentric coordinates in every cell; the cell whose smallest one is
+    # largest holds the point (up to round-off, which the clip removes).
+    b = np.einsum("mij,kmj->kmi", hull.transforms, x[:, None, :] - hull.origins[None])
+    bary = np.concatenate((b, 1.0 - b.sum(axis=2, keepdims=True)), axis=2)
+    cell = np.argmax(bary.min(axis=2), axis=1)
+    rows = np.arange(k)
+    chosen = np.clip(bary[rows, cell], 0.0, None)
+    chosen /= chosen.sum(axis=1, keepdims=True)
+    np.add.at(weights, (rows[:, None], hull.simplices[cell]), chosen)
+    return weights
+
+
+def _clamp_depth(hull: StartHull, depth: FloatArray, plane: FloatArray) -> FloatArray:
+    """``z`` (k,) moved into ``[z_lo, z_hi]``, the depths ``H`` spans at ``plane``."""
+    f = hull.facets
+    # On facet f: a_z z + a_x x + a_y y + b = 0.
+    at = -(plane @ f[:, 1:3].T + f[:, 3]) / f[:, 0]
+    upper = f[:, 0] > 0.0
+    hi = np.min(np.where(upper, at, np.inf), axis=1)
+    lo = np.max(np.where(upper, -np.inf, at), axis=1)
+    mid = 0.5 * (lo + hi)
+    crossed = lo > hi
+    lo, hi = np.where(crossed, mid, lo), np.where(crossed, mid, hi)
+    return np.asarray(np.clip(depth, lo, hi), dtype=np.float64)
 
 
 def _exit_point(
@@ -207,8 +335,8 @@ def _exit_point(
 
     start_ok = excess(origin) < 0.0
     lo = np.zeros(len(q))
-    hi = np.full(len(q), 2.0 * float(sections.max_radius()[0]) + 1e-300)
-    hi += np.linalg.norm(origin, axis=1)
+    radius = float(sections.select(slice(0, 1)).max_radius()[0])
+    hi = np.full(len(q), 2.0 * radius + 1e-300) + np.linalg.norm(origin, axis=1)
     for _ in range(_BISECTIONS):
         mid = 0.5 * (lo + hi)
         outside = excess(origin + mid[:, None] * direction) >= 0.0

@@ -7,8 +7,9 @@ import pytest
 from conftest import needs_paper_data
 
 import tlgc
-from tlgc.correspondence import shrink
+from tlgc.blend_factors import factors
 from tlgc.polar import points_from_radii, ratios, start_coordinates
+from tlgc.queries import contains_near
 
 
 @pytest.fixture(scope="module", params=["circle", "spline"])
@@ -25,10 +26,30 @@ def reproduce(*args, **kwargs):
     return tlgc.reproduce(*args, **kwargs)
 
 
-def _blends(model: tlgc.GeneralizedCylinder, n: int, seed: int) -> np.ndarray:
+def _blends(
+    model: tlgc.GeneralizedCylinder, n: int, seed: int, alpha: float = 1.0
+) -> np.ndarray:
+    """Dirichlet(alpha) blends (n, 3) of the demonstrations' first samples."""
     firsts = model.trimmed_demos[:, 0]
-    weights = np.random.default_rng(seed).dirichlet(np.ones(len(firsts)), size=n)
+    rng = np.random.default_rng(seed)
+    weights = rng.dirichlet(np.full(len(firsts), alpha), size=n)
     return weights @ firsts
+
+
+def _inside(model: tlgc.GeneralizedCylinder, paths: np.ndarray) -> np.ndarray:
+    """``tlgc.contains`` of paths (k, K, 3), sped up by its sufficient test."""
+    k, n_points = paths.shape[:2]
+    points = paths.reshape(-1, 3)
+    ok = contains_near(model, points, np.tile(np.arange(n_points), k))
+    rest = np.flatnonzero(~ok)
+    ok[rest] = tlgc.contains(model, points[rest])
+    return ok.reshape(k, n_points)
+
+
+def _whole(model: tlgc.GeneralizedCylinder) -> np.ndarray:
+    """Samples where every blend keeps its full offset."""
+    got = factors(model)
+    return (got.pull == 0.0) & (got.squeeze == 1.0)
 
 
 def test_vocabulary_is_exported() -> None:
@@ -39,24 +60,43 @@ def test_vocabulary_is_exported() -> None:
 def test_a_demos_own_start_reproduces_that_demo(
     model: tlgc.GeneralizedCylinder,
 ) -> None:
-    kappa = shrink(model)
-    for j, demo in enumerate(model.trimmed_demos):
-        path = reproduce(model, demo[0])
-        np.testing.assert_allclose(path[0], demo[0], atol=1e-12)
-        full = kappa == 1.0
-        np.testing.assert_allclose(path[full], demo[full], atol=1e-12, err_msg=str(j))
+    kept = factors(model).squeeze == 1.0
+    demos = model.trimmed_demos
+    paths = reproduce(model, demos[:, 0])
+    np.testing.assert_allclose(paths[:, 0], demos[:, 0], atol=1e-12)
+    np.testing.assert_allclose(paths[:, kept], demos[:, kept], atol=1e-12)
+    spread = np.mean(
+        [
+            np.linalg.norm(a - b, axis=1).mean()
+            for i, a in enumerate(demos)
+            for b in demos[i + 1 :]
+        ]
+    )
+    assert np.linalg.norm(paths - demos, axis=2).mean() <= 0.05 * spread
 
 
 def test_every_start_in_the_start_hull_stays_inside_for_every_strategy(
     model: tlgc.GeneralizedCylinder,
 ) -> None:
-    starts = np.concatenate((model.trimmed_demos[:, 0], _blends(model, 20, 1)))
+    lo, hi = tlgc.approach.start_band(model)
+    t0 = model.frames[0, :, 0]
+    deep = _blends(model, 10, 7)
+    deep -= ((deep - model.directrix[0]) @ t0)[:, None] * t0
+    deep += np.linspace(lo, hi, 10)[:, None] * t0
+    starts = np.concatenate(
+        (
+            model.trimmed_demos[:, 0],
+            _blends(model, 30, 1),
+            _blends(model, 30, 2, alpha=0.3),
+            deep,
+        )
+    )
     for strategy in tlgc.STRATEGIES:
         kwargs = {"eta_f": 0.4, "gamma": 3.0} if strategy == "adaptive" else {}
         paths = reproduce(model, starts, strategy=strategy, **kwargs)
         assert np.isfinite(paths).all()
         np.testing.assert_allclose(paths[:, 0], starts, atol=1e-9)
-        assert tlgc.contains(model, paths.reshape(-1, 3)).all(), strategy
+        assert _inside(model, paths).all(), strategy
 
 
 def test_starts_over_the_whole_first_section_stay_inside_almost_everywhere(
@@ -76,11 +116,11 @@ def test_starts_over_the_whole_first_section_stay_inside_almost_everywhere(
 def test_the_weights_are_convex_blends_of_the_demos_at_each_index(
     model: tlgc.GeneralizedCylinder,
 ) -> None:
-    # Inside the start hull a fixed-strategy path is c + kappa (w X - c): solve
-    # for w at the samples where kappa = 1 and check it is one convex weight.
+    # Inside the start hull a fixed-strategy path is w X where the factors are
+    # 1: solve for w there and check it is one convex weight.
     start = _blends(model, 1, 3)[0]
     path = reproduce(model, start)
-    full = np.flatnonzero(shrink(model) == 1.0)[5:]
+    full = np.flatnonzero(_whole(model))[5:]
     demos = model.trimmed_demos[:, full].reshape(model.n_demos, -1)
     system = np.vstack((demos.T, np.ones(model.n_demos)))
     rhs = np.concatenate((path[full].ravel(), [1.0]))
@@ -89,24 +129,31 @@ def test_the_weights_are_convex_blends_of_the_demos_at_each_index(
     np.testing.assert_allclose(system @ w, rhs, atol=1e-9)
 
 
-def test_strategies_move_the_weights_to_their_targets(
+def test_strategies_reach_their_targets_at_the_end(
     model: tlgc.GeneralizedCylinder,
 ) -> None:
     start = _blends(model, 1, 4)[0]
-    fixed = reproduce(model, start)
     convergent = reproduce(model, start, strategy="convergent")
     divergent = reproduce(model, start, strategy="divergent")
-    end = model.directrix[-1]
-    # 1 % of the start's offset from the mean is left at the end (eq. 10's
-    # default decay); the divergent path ends on one demonstration's end.
-    assert np.linalg.norm(convergent[-1] - end) <= 0.011 * np.linalg.norm(
-        fixed[-1] - end
-    )
+    # The rescaled schedule ends at the target exactly: the mean end, and the
+    # nearest demonstration's end.
+    np.testing.assert_allclose(convergent[-1], model.directrix[-1], atol=1e-12)
     ends = model.trimmed_demos[:, -1]
-    gaps = np.linalg.norm(ends - divergent[-1], axis=1)
-    assert gaps.min() <= 0.011 * np.linalg.norm(ends - end, axis=1).max()
+    assert np.linalg.norm(ends - divergent[-1], axis=1).min() <= 1e-12
     with pytest.raises(tlgc.InvalidInput, match="needs both eta_f and gamma"):
         reproduce(model, start, strategy="adaptive")
+
+
+def test_the_schedule_falls_from_one_to_zero(model: tlgc.GeneralizedCylinder) -> None:
+    plan = tlgc.correspondence.weight_schedule(model, 2, "convergent")
+    assert plan is not None
+    _, a = plan
+    np.testing.assert_allclose(a[:, :2], 1.0)
+    np.testing.assert_allclose(a[:, -1], 0.0, atol=1e-15)
+    assert (np.diff(a, axis=1) <= 1e-15).all()
+    still = tlgc.correspondence.weight_schedule(model, 1, "adaptive", 0.5, 0.0)
+    assert still is not None
+    np.testing.assert_allclose(still[1], 1.0)
 
 
 def test_batch_equals_single_starts(model: tlgc.GeneralizedCylinder) -> None:
@@ -249,13 +296,18 @@ def test_every_demo_sample_is_inside_thanks_to_the_lead_in_and_out(
 def test_paper_demos_and_their_blends_stay_inside(
     paper_set: tuple[str, np.ndarray, tuple[int, int]],
 ) -> None:
-    _, demos, trim = paper_set
+    name, demos, trim = paper_set
     model = tlgc.encode(demos, cross_section="spline", trim=trim)
     assert tlgc.contains(model, model.trimmed_demos.reshape(-1, 3)).all()
-    starts = np.concatenate((model.trimmed_demos[:, 0], _blends(model, 6, 11)))
-    paths = reproduce(model, starts)
-    np.testing.assert_allclose(paths[:, 0], starts, atol=1e-9)
-    assert np.isfinite(paths).all()
-    # kappa is fitted on a fixed set of test weights, so other blends can leave
-    # the cylinder slightly (0.9986 on reaching1 with these starts).
-    assert tlgc.contains(model, paths.reshape(-1, 3)).mean() >= 0.998
+    starts = np.concatenate(
+        (
+            model.trimmed_demos[:, 0],
+            _blends(model, 20, 11),
+            _blends(model, 20, 12, alpha=0.3),
+        )
+    )
+    for strategy in ("fixed", "convergent"):
+        paths = reproduce(model, starts, strategy=strategy)
+        np.testing.assert_allclose(paths[:, 0], starts, atol=1e-9)
+        assert np.isfinite(paths).all()
+        assert _inside(model, paths).all(), (name, strategy)

@@ -1,0 +1,342 @@
+"""How far a blend of the demonstrations may reach: the factors of ``"demos"``.
+
+Notation: ``X_j[i]`` is demonstration ``j``'s kept sample ``i``, ``c_i`` their
+mean (the directrix), ``w`` convex weights (``n`` of them), ``v = w X[i] - c_i``
+the blend's offset from the directrix. :mod:`tlgc.correspondence` puts the
+reproduction's point ``i`` at
+
+    c_i + s_i lambda(w)^{p_i} v,        lambda(w) = (|w|^2 - 1/n) / (1 - 1/n),
+
+``lambda`` 1 at every demonstration (``w = e_j``) and 0 at the mean (where
+``v = 0``). Two factors draw the blends towards the directrix where the
+cylinder is not convex enough to hold them (a spline section is concave
+between the demonstrations' crossings; a bend folds the sections):
+
+* the *pull* ``p_i >= 0`` shrinks a blend the more the farther its weights
+  are from a single demonstration, and never moves a demonstration itself;
+* the *squeeze* ``s_i`` in ``[0, 1]`` shrinks every blend alike, the
+  demonstrations too. It is needed only where the demonstrations' samples lie
+  far apart along the skill (phase): there the segment from a demonstration's
+  sample to ``c_i`` can leave the cylinder and come back, so the blends next
+  to the demonstration cannot be shrunk continuously into the cylinder without
+  moving the demonstration as well.
+
+On most samples ``p_i = 0`` and ``s_i = 1``; the factor is smooth in ``w``.
+
+Both are fitted on *probe weights* (:func:`probe_weights`: a grid on the
+simplex without its vertices and centre, and weights next to each vertex) at
+every :data:`STRIDE`-th sample, where the coarse ones find a probe point near
+the boundary. A probe point of ratio ``r > 1 - MARGIN / 2``
+(:func:`tlgc._section_ratio.ratios`, the membership ratio of
+:func:`tlgc.contains`) asks to be brought to ``(1 - MARGIN) / r`` of its
+offset, which the radial scaling about ``c_i`` nearly gives, and the pull is
+raised until every shrunk probe point is within ``1 - MARGIN / 2`` (a few
+rounds). Where some probe point or demonstration is still outside, the squeeze
+takes the largest of a few levels for which all of them are within that bound.
+The factors then take the most shrinking value within a stride and follow the
+skill's upper envelope (:func:`tlgc.fit.upper_envelope`), so that they never
+shrink less than a sample asked; checks of the smoothed factors squeeze the
+samples that still fail (a few times: a squeeze that holds a sample need not
+hold its neighbour at a value between theirs, the ratio need not grow with the
+offset). The margin covers the weights between the probe weights and the
+samples between the strides; the tests check other weights with
+:func:`tlgc.contains`. Where a demonstration itself lies outside the cylinder,
+the blends next to it may stay outside.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations_with_replacement
+from math import comb
+
+import numpy as np
+import numpy.typing as npt
+
+from tlgc import _section_ratio
+from tlgc.cylinder import GeneralizedCylinder
+from tlgc.fit import smoothing_half_width, upper_envelope
+
+__all__ = [
+    "MARGIN",
+    "STRIDE",
+    "Factors",
+    "concentration",
+    "demo_pairs",
+    "factors",
+    "probe_weights",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+
+#: Relative margin of the ratio a shrunk probe point is brought to.
+MARGIN = 0.03
+#: Samples between two whose probe points are computed.
+STRIDE = 4
+# At most this many grid weights: the grid is as fine as that allows.
+_MAX_GRID = 40
+# Fractions of the way from a vertex towards each other vertex, and towards the
+# others' mean, of the probe weights next to the vertices.
+_NEAR = (0.05, 0.12)
+# Rows whose coarse probe points all have ratios below 1 - _SCREEN are not
+# tested further.
+_SCREEN = 0.1
+# Pulls and deficits below this are round-off of the smoothing.
+_ROUND_OFF = 1e-12
+# Rounds of raising the pull; checks of the smoothed factors; levels of the
+# squeeze, largest first.
+_ROUNDS = 4
+_CHECKS = 8
+_SQUEEZE = (0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0)
+
+
+def concentration(weights: FloatArray) -> FloatArray:
+    """``lambda(w) = (|w|^2 - 1/n) / (1 - 1/n)`` of weights (..., n), in [0, 1].
+
+    1 at a demonstration, 0 at the mean (and 1 for a single demonstration).
+    """
+    n = weights.shape[-1]
+    if n < 2:
+        return np.ones(weights.shape[:-1])
+    square = np.einsum("...j,...j->...", weights, weights)
+    out = (square - 1.0 / n) / (1.0 - 1.0 / n)
+    return np.asarray(np.clip(out, 0.0, 1.0), dtype=np.float64)
+
+
+def probe_weights(n: int) -> tuple[FloatArray, int]:
+    """Return the probe weights (m, n) of the module notes and how many are coarse.
+
+    First the coarse ones, which screen every sampled row: the pairs' midpoints
+    and ``(1 - f) e_j + f e_k`` for every ``j != k`` at the largest ``f`` of
+    :data:`_NEAR`. Then the grid ``{m / res : sum m = res}`` on the simplex
+    (``res`` the finest, up to 6, that keeps at most :data:`_MAX_GRID` points)
+    without its vertices and centre (a demonstration, and the mean, where
+    ``v = 0``), and ``(1 - f) e_j + f e_k`` and ``(1 - f) e_j + f (1 - e_j) /
+    (n - 1)`` for every ``j != k`` and ``f`` in :data:`_NEAR`.
+    """
+    if n < 2:
+        return np.zeros((0, max(n, 1))), 0
+    eye = np.eye(n)
+    coarse = [0.5 * (eye[j] + eye[k]) for j in range(n) for k in range(j + 1, n)]
+    if n == 2:
+        coarse = []  # the midpoint is the mean
+    f = _NEAR[-1]
+    coarse += [
+        (1 - f) * eye[j] + f * eye[k] for j in range(n) for k in range(n) if k != j
+    ]
+    res = 2
+    for r in range(6, 1, -1):
+        if comb(r + n - 1, n - 1) - n <= _MAX_GRID:
+            res = r
+            break
+    rows = []
+    for combo in combinations_with_replacement(range(n), res):
+        counts = np.bincount(combo, minlength=n)
+        if counts.max() < res and counts.min() * n != res:
+            rows.append(counts / res)
+    for f in _NEAR:
+        for j in range(n):
+            rows.append((1.0 - f) * eye[j] + f * (1.0 - eye[j]) / (n - 1))
+            rows.extend((1.0 - f) * eye[j] + f * eye[k] for k in range(n) if k != j)
+    seen = {tuple(np.round(w, 12)) for w in coarse}
+    rest = []
+    for w in rows:
+        key = tuple(np.round(w, 12))
+        if key not in seen:
+            seen.add(key)
+            rest.append(w)
+    return np.asarray(coarse + rest, dtype=np.float64), len(coarse)
+
+
+@dataclass(frozen=True)
+class Factors:
+    """The pull ``p`` and the squeeze ``s`` of every sample (module notes).
+
+    Attributes
+    ----------
+    pull : array, shape (n_points,)
+        ``p_i >= 0``.
+    squeeze : array, shape (n_points,)
+        ``s_i`` in ``[0, 1]``.
+    """
+
+    pull: FloatArray
+    squeeze: FloatArray
+
+
+def factors(model: GeneralizedCylinder) -> Factors:
+    """Return the :class:`Factors` of ``model`` (cached on it)."""
+    cached = model._cache.get("blend_factors")
+    if isinstance(cached, Factors):
+        return cached
+    demos = model.trimmed_demos
+    n, k = demos.shape[:2]
+    pull, squeeze = np.zeros(k), np.ones(k)
+    probes, n_coarse = probe_weights(n)
+    if len(probes):
+        rows = np.unique(np.append(np.arange(0, k, STRIDE), k - 1))
+        fit = _Fit(model, probes, rows, n_coarse)
+        p, s = fit.pulls(), np.ones(len(rows))
+        bad = np.flatnonzero(fit.failing(p, s))
+        for _ in range(_CHECKS):
+            s = fit.squeeze(p, s, bad)
+            pull, squeeze = _smooth(rows, p, s, k)
+            p, s = pull[rows], np.minimum(s, squeeze[rows])
+            bad = np.flatnonzero(fit.failing(p, s))
+            if len(bad) == 0:
+                break
+    for arr in (pull, squeeze):
+        arr.setflags(write=False)
+    out = Factors(pull, squeeze)
+    model._cache["blend_factors"] = out
+    return out
+
+
+def demo_pairs(model: GeneralizedCylinder) -> IntArray:
+    """Section pair (n_demos, n_points) the walk finds for each kept demo sample.
+
+    The start of the walk for blends of them (cached): a demonstration may lie
+    far from its own index's plane (phase).
+    """
+    cached = model._cache.get("demo_pairs")
+    if isinstance(cached, np.ndarray):
+        return cached
+    demos = model.trimmed_demos
+    n, k = demos.shape[:2]
+    x = np.ascontiguousarray(demos.reshape(-1, 3).T)
+    start = np.tile(np.arange(k), n)
+    out = _section_ratio.walk(_section_ratio.planes(model), x, start).reshape(n, k)
+    out.setflags(write=False)
+    model._cache["demo_pairs"] = out
+    return out
+
+
+class _Fit:
+    """The probe points of the sampled rows, and the questions the fit asks.
+
+    The weights are the probe weights, then the vertices (the demonstrations),
+    which only the squeeze moves.
+    """
+
+    def __init__(
+        self,
+        model: GeneralizedCylinder,
+        probes: FloatArray,
+        rows: IntArray,
+        n_coarse: int,
+    ) -> None:
+        demos = model.trimmed_demos
+        weights = np.concatenate((probes, np.eye(demos.shape[0])))
+        self.model = model
+        self.n_probes = len(probes)
+        self.n_coarse = n_coarse
+        self.c = model.directrix[rows]
+        self.weights = weights
+        self.demos = np.ascontiguousarray(demos[:, rows])
+        with np.errstate(divide="ignore"):
+            self.log_l = np.log(concentration(weights))[:, None]
+        self.hint = np.rint(weights @ demo_pairs(model)[:, rows]).astype(np.intp)
+
+    def ratios(self, scale: FloatArray, cols: IntArray) -> FloatArray:
+        """Ratios (t, c) of the first t weights at ``scale`` (t, c) in rows ``cols``."""
+        t = len(scale)
+        c = self.c[cols]
+        offsets = np.einsum("tj,jcd->tcd", self.weights[:t], self.demos[:, cols]) - c
+        pts = c + scale[:, :, None] * offsets
+        r, pairs = _section_ratio.ratios_and_pairs(
+            self.model, pts.reshape(-1, 3), self.hint[:t, cols].ravel()
+        )
+        # Where these points were walked to is where they will be next time.
+        self.hint[:t, cols] = pairs.reshape(t, len(cols))
+        return r.reshape(t, len(cols))
+
+    def scale(self, p: FloatArray, s: FloatArray) -> FloatArray:
+        """``s lambda^p`` (t + n, len(p)) of every probe weight and vertex."""
+        return np.exp(p * self.log_l) * s
+
+    def pulls(self) -> FloatArray:
+        """Return the pull of each sampled row, raised until its probe points hold.
+
+        Rows whose coarse probe points are well inside keep 0.
+        """
+        log_l = self.log_l[: self.n_probes]
+        rows = np.arange(len(self.c))
+        coarse = self.ratios(np.ones((self.n_coarse, len(rows))), rows)
+        cols = rows[coarse.max(axis=0) > 1.0 - _SCREEN]
+        p = np.zeros(len(rows))
+        if len(cols) == 0:
+            return p
+        scale = np.ones((self.n_probes, len(cols)))
+        r = self.ratios(scale, cols)
+        for _ in range(_ROUNDS + 1):
+            bad = r > 1.0 - MARGIN / 2
+            target = scale * (1.0 - MARGIN) / np.where(bad, np.maximum(r, 1.0), 1.0)
+            ask = np.where(bad, np.log(np.maximum(target, 1e-300)) / log_l, 0.0)
+            ask = ask.max(axis=0)
+            more = np.flatnonzero(ask > p[cols] * (1.0 + 1e-12))
+            if len(more) == 0:
+                break
+            cols = cols[more]
+            p[cols] = ask[more]
+            scale = np.exp(p[cols] * log_l)
+            r = self.ratios(scale, cols)
+        return p
+
+    def failing(self, p: FloatArray, s: FloatArray) -> npt.NDArray[np.bool_]:
+        """Rows (r,) where a probe point or demonstration is not within its bound.
+
+        The bound is ``1 - MARGIN / 2``, and 1 for the demonstrations of an
+        unsqueezed row (they are inside by the cylinder's construction).
+        """
+        out = np.zeros(len(p), dtype=bool)
+        cols = np.flatnonzero((p > 0.0) | (s < 1.0))
+        if len(cols):
+            r = self.ratios(self.scale(p[cols], s[cols]), cols)
+            bound = np.full(r.shape, 1.0 - MARGIN / 2)
+            bound[self.n_probes :, s[cols] == 1.0] = 1.0
+            out[cols] = (r > bound).any(axis=0)
+        return out
+
+    def squeeze(self, p: FloatArray, s: FloatArray, cols: IntArray) -> FloatArray:
+        """``s`` with rows ``cols`` at the largest level (below theirs) that holds."""
+        s = s.copy()
+        todo = cols
+        for level in _SQUEEZE:
+            if len(todo) == 0:
+                break
+            trial = np.minimum(s[todo], level)
+            r = self.ratios(self.scale(p[todo], trial), todo)
+            ok = (r <= 1.0 - MARGIN / 2).all(axis=0)
+            s[todo[ok]] = trial[ok]
+            todo = todo[~ok]
+        s[todo] = 0.0
+        return s
+
+
+def _smooth(
+    rows: IntArray, p: FloatArray, s: FloatArray, k: int
+) -> tuple[FloatArray, FloatArray]:
+    """Pull and squeeze of every sample from the sampled rows: never less shrink."""
+    width = smoothing_half_width(k)
+    out = []
+    for values in (p, 1.0 - s):
+        spread = _spread_over_strides(rows, values, k)
+        if spread.any():
+            spread = upper_envelope(spread, width)
+            # The running mean leaves round-off where every value was 0.
+            spread[spread < _ROUND_OFF] = 0.0
+        out.append(spread)
+    return out[0], 1.0 - np.minimum(out[1], 1.0)
+
+
+def _spread_over_strides(rows: IntArray, values: FloatArray, k: int) -> FloatArray:
+    """Values at ``rows`` spread to every sample: the largest within a stride."""
+    if len(rows) == 1:
+        return np.full(k, values[0])
+    pair = np.maximum(values[:-1], values[1:])
+    out = np.repeat(pair, np.diff(rows))
+    out = np.append(out, values[-1])
+    # A row between two strides takes the larger of both sides.
+    out[rows[1:-1]] = np.maximum(pair[:-1], pair[1:])
+    return np.asarray(out, dtype=np.float64)
