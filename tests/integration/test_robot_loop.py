@@ -342,6 +342,91 @@ def test_teach_and_correction_reach_the_learner(robots: Cluster) -> None:
             )
 
 
+def test_a_kinesthetic_correction_of_poses_turns_the_next_reproduction(
+    robots: Cluster,
+) -> None:
+    from services.showcases.story_poses import pour_demos
+
+    def angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.asarray(tlgc.quaternions.angle_between(a, b))
+
+    positions, orientations = pour_demos()
+    with robots.client(timeout_s=30) as session:
+        learned = request(
+            session,
+            topics.LEARN,
+            LearnRequest.from_arrays("loop-pour", positions, orientations=orientations),
+            LearnReply,
+            timeout=60,
+        )
+        assert learned.info.has_orientation
+        ask = ReproduceRequest(skill="loop-pour", robot="sawyer", outside="clamp")
+        dry = request(session, topics.REPRODUCE, ask, ReproduceReply, timeout=60)
+        # The teacher pushes the tool up halfway through the pour, turning it.
+        hand = ForceBump(
+            peak=12.0, direction=(0.0, 0.0, 1.0), center=dry.duration / 2, width=0.3
+        )
+        reply = request(
+            session,
+            topics.REPRODUCE,
+            ask.model_copy(
+                update={
+                    "execute": True,
+                    "compliance": Compliance(stiffness=400.0),
+                    "hand": hand,
+                    "refine": True,
+                }
+            ),
+            ReproduceReply,
+            timeout=60,
+        )
+        result = reply.result
+        assert result is not None
+        assert result.code == "success", result.message
+        assert result.refine_error == ""
+        assert result.refined_revision == learned.info.revision + 1
+        assert reply.orientations is not None
+        assert result.corrected is not None
+        assert result.corrected_orientations is not None
+        played = reply.orientations.to_numpy()
+        taught = result.corrected_orientations.to_numpy()
+        turn = angles(played, taught)
+        assert np.rad2deg(turn.max()) > 1.0  # the hand turned the tool by degrees
+        # The learner keeps the pair with both orientations.
+        model = request(
+            session,
+            topics.MODEL,
+            ModelRequest(name="loop-pour"),
+            ModelReply,
+            timeout=10,
+        )
+        assert model.info.has_orientation
+        (pair,) = model.corrections
+        assert pair.original_orientations == reply.orientations
+        assert pair.corrected_orientations == result.corrected_orientations
+        # The next reproduction from that start holds the taught orientation
+        # where the teacher turned the tool (beyond tlgc's default threshold, 1 %
+        # of the largest turn) and the played-back one elsewhere.
+        again = request(
+            session,
+            topics.REPRODUCE,
+            ask.model_copy(update={"start": reply.start}),
+            ReproduceReply,
+            timeout=60,
+        )
+    assert (again.revision, again.n_corrections) == (result.refined_revision, 1)
+    assert again.orientations is not None
+    got = again.orientations.to_numpy()
+    turned = turn > 0.01 * turn.max()
+    assert 0 < turned.sum() < turned.size
+    assert not turned[0]
+    assert angles(got[turned], taught[turned]).max() < 1e-9
+    assert angles(got[~turned], played[~turned]).max() < 1e-6
+    np.testing.assert_allclose(
+        again.cartesian_path.to_numpy(), result.corrected.to_numpy(), atol=1e-3
+    )
+
+
 @pytest.mark.parametrize("paper_data", [True, False], ids=["paper-set", "synthetic"])
 def test_the_story_runs_end_to_end(
     cluster: Cluster, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, paper_data: bool
