@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.compare import datasets, figures, quality, report, speed
+from benchmarks.compare import datasets, figures, quality, report, speed, targets
 from benchmarks.compare.methods import require_baselines
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -25,12 +25,14 @@ FORMULATIONS = """\
 - **TLGC**: `tlgc.encode(raw, cross_section, trim)`, `tlgc.reproduce(model,
   start, strategy="fixed"|"convergent", correspondence="demos"|"polar")`.
   `"polar"` is the paper's (the start's polar coordinates in the first section);
-  `"demos"` blends the demos with the start's barycentric weights among their
-  starts (`tlgc.correspondence`; its start hull and blend factors are computed
-  in *learn*). Both start exactly at the start and join the skill through the
-  cylinder's lead-in; a start outside the first section (and, for `"demos"`,
-  outside the demos' start hull) is moved onto its boundary (`outside="clamp"`,
-  counted in the notes).
+  `"demos"` blends the demos index by index with the start's barycentric weights
+  among their 3-D first points (`tlgc.barycentric`: a Delaunay triangulation of
+  them, the start's depth moved into the depths they span), drawn towards the
+  directrix where the cylinder needs it (`tlgc.blend_factors`; the start hull
+  and the blend factors are computed in *learn*). Both start exactly at the
+  start and join the skill through the cylinder's lead-in; a start outside the
+  first section (and, for `"demos"`, outside the demos' start hull) is moved
+  onto its boundary (`outside="clamp"`, counted in the notes).
 - **DMP**: `movement_primitives.dmp.DMP` (Ijspeert 2013 transformation system,
   library defaults α_y = 25, β_y = 6.25, no smooth scaling, τ = 1), fitted to
   *all* demos at once: the forcing-term targets of every demo (the library's
@@ -68,11 +70,26 @@ FORMULATIONS = """\
   farthest vertex). *spread*: mean pairwise distance of the 10 reproductions
   (index by index) over the demos' own; *end spread*: the same for the last
   points. *nearest demo*: mean index-by-index distance of a reproduction to its
-  nearest demo. *end err.*: distance of the last point to the demos' mean goal;
+  nearest demo; *own dev.*: of the reproduction from a demo's own first point to
+  that demo. *end err.*: distance of the last point to the demos' mean goal;
   *start err.*: of the first point to the requested start. Means over the 10
   starts. *learn*: one fit; *reproduce*: median over the 10 starts of one
   trajectory each.
 """
+
+
+TARGETS = f"""\
+Each row: TLGC with `correspondence="demos"` on one set and cross-section.
+*inside, fixed*: the index test from the ten starts; *hull starts in cylinder*:
+`tlgc.contains` of its own cylinder from {targets.N_HULL} more starts in the
+demos' start hull (Dirichlet(1) and Dirichlet(0.3) blends of their first points,
+and blends at depths drawn from the demos' start depths); *spread, fixed*
+against ProMP 20's in the same run and against the demos blended with each of
+the ten starts' own (generating) weights; *own dev.*: the mean distance of the
+reproduction from a demo's first point to that demo; *start err., max*: over
+the ten starts, fixed and convergent; *end err., convergent*: the mean over
+the ten starts. Targets: inside >= 99 %, hull starts 100 %, spread >= ProMP
+20's, own dev. <= 5 %, start err. <= 1e-9 m, end err. <= 1 %."""
 
 
 def run_services(n: int) -> dict[str, Any]:
@@ -137,10 +154,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"NOTE: {message}", file=log)
     print(f"Quality: {len(sets)} sets", file=log, flush=True)
     quality.warm_up(baselines)
-    results = []
+    results, checks = [], []
     for demo_set in sets:
         t0 = time.perf_counter()
         results.append(quality.run_set(demo_set, baselines=baselines, log=False))
+        checks.append(targets.hull_check(results[-1]))
         print(
             f"  {demo_set.name}: {time.perf_counter() - t0:.1f} s", file=log, flush=True
         )
@@ -186,6 +204,9 @@ def main(argv: list[str] | None = None) -> int:
         f"## Headline: mean over {scope}",
         "Distances in % of each set's demo spread; times in ms on the machine above.",
         report.headline_table(headline),
+        '## Targets of `correspondence="demos"` (issue 11), per set',
+        TARGETS,
+        targets.targets_table(results, checks) if results else "(no sets)",
         "## Sensitivity to the setting: min–max of inside [%] / spread over settings",
         "TLGC: over the three cross-sections; baselines: over their components / "
         "basis functions.",
@@ -219,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         "headline_scope": scope,
         "headline": headline,
         "sets": [r.as_json() for r in results],
+        "hull_checks": checks,
         "speed": speed_results,
         "services": services,
         "elapsed_s": elapsed,

@@ -96,15 +96,26 @@ def load_sets(
     return sets, skipped
 
 
+def start_weights(demo_set: DemoSet, n_starts: int = N_STARTS) -> FloatArray:
+    """The convex weights (n_starts, n_demos) of the starts among the demos' firsts.
+
+    Each demo's own first point (the first ``n_starts`` demos at most: rows of
+    the identity), then Dirichlet(1, ..., 1) weights, seeded by the set's name.
+    """
+    n = demo_set.demos.shape[0]
+    own = np.eye(n)[:n_starts]
+    rng = np.random.default_rng(zlib.crc32(demo_set.name.encode()))
+    weights = rng.dirichlet(np.ones(n), size=n_starts - len(own))
+    return np.concatenate((own, weights))
+
+
 def start_points(demo_set: DemoSet, n_starts: int = N_STARTS) -> FloatArray:
     """The starts (n_starts, 3) every method gets on this set.
 
-    Each demo's own first point (the first ``n_starts`` demos at most), then
-    convex combinations of all the demos' first points with Dirichlet(1, ..., 1)
-    weights, seeded by the set's name.
+    Each demo's own first point, then convex combinations of all the demos'
+    first points (:func:`start_weights`).
     """
     firsts = demo_set.demos[:, 0]
-    own = firsts[:n_starts]
-    rng = np.random.default_rng(zlib.crc32(demo_set.name.encode()))
-    weights = rng.dirichlet(np.ones(len(firsts)), size=n_starts - len(own))
-    return np.concatenate((own, weights @ firsts))
+    weights = start_weights(demo_set, n_starts)
+    n_own = min(n_starts, len(firsts))
+    return np.concatenate((firsts[:n_own], weights[n_own:] @ firsts))

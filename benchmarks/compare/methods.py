@@ -115,7 +115,6 @@ def tlgc_method(cross_section: str, strategy: str, correspondence: str) -> Metho
         if correspondence == "demos":
             # What the first reproduction computes once per model (its start
             # hull and blend factors): part of learning, timed with it.
-            tlgc.barycentric.start_hull(model)
             tlgc.correspondence.shrink(model)
         return _TLGCFit(model, strategy, correspondence)
 

@@ -75,13 +75,16 @@ def evaluate(
         requested start; ``geo_inside`` (``_own`` / ``_between``) the same as
         ``inside`` for the geometric test ``geometric`` (k, K) when given;
         ``in_cylinder`` the fraction of points ``in_cylinder`` (k, K) marks;
-        ``per_path``: the per-path numbers.
+        ``own_deviation`` the mean over the first ``n_own`` paths of the mean
+        distance of path ``j`` from demo ``j``; ``per_path``: the per-path
+        numbers.
     """
     outside = space.outside_distance(paths)
     inside = outside <= space.slack
     outside[inside] = 0.0
     goal = demos[:, -1].mean(axis=0)
     nearest = nearest_demo_distance(paths, demos)
+    own_dev = np.linalg.norm(paths[:n_own] - demos[:n_own], axis=-1).mean(axis=-1)
     end_err = np.linalg.norm(paths[:, -1] - goal, axis=1)
     start_err = np.linalg.norm(paths[:, 0] - starts, axis=1)
     demo_spread = mean_pairwise_distance(demos)
@@ -112,6 +115,7 @@ def evaluate(
             else float("nan")
         ),
         "nearest_demo": float(nearest.mean()),
+        "own_deviation": float(own_dev.mean()) if n_own else nan,
         "end_error": float(end_err.mean()),
         "start_error": float(start_err.mean()),
         "max_start_error": float(start_err.max()),

@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 import tlgc
 from benchmarks.compare import metrics
-from benchmarks.compare.datasets import DemoSet, start_points
+from benchmarks.compare.datasets import DemoSet, start_points, start_weights
 from benchmarks.compare.demo_space import DemoSpace, demo_space
 from benchmarks.compare.geometric_space import GeometricSpace, geometric_space
 from benchmarks.compare.methods import Method, methods_for
@@ -55,6 +55,9 @@ class SetResult:
     results: list[MethodResult]
     #: Fraction of the demos' own samples inside the geometric test.
     demos_geometric: float = float("nan")
+    #: Spread (over the demos') of the demos blended with each start's own
+    #: weights: what a method that blends the demos at fixed weights keeps.
+    blend_spread: float = float("nan")
 
     @property
     def start_spread_ratio(self) -> float:
@@ -82,6 +85,7 @@ class SetResult:
             "demo_spread": metrics.mean_pairwise_distance(demos),
             "demo_end_spread": metrics.mean_pairwise_distance(demos[:, -1]),
             "start_spread_ratio": self.start_spread_ratio,
+            "blend_spread_ratio": self.blend_spread,
             "demo_space_scale": self.space.scale,
             "demos_inside_own_space": float(self.space.contains(demos).mean()),
             "demos_inside_geometric": self.demos_geometric,
@@ -185,4 +189,9 @@ def run_set(demo_set: DemoSet, *, baselines: bool, log: bool = True) -> SetResul
                 flush=True,
             )
     demos_geometric = float(geometric.inside(demo_set.demos).mean())
-    return SetResult(demo_set, starts, space, results, demos_geometric)
+    demos = demo_set.demos
+    blends = np.einsum("kj,jid->kid", start_weights(demo_set), demos)
+    blend_spread = metrics.mean_pairwise_distance(
+        blends
+    ) / metrics.mean_pairwise_distance(demos)
+    return SetResult(demo_set, starts, space, results, demos_geometric, blend_spread)

@@ -102,6 +102,7 @@ QUALITY_HEADER = (
     "spread",
     "end spread",
     "nearest demo",
+    "own dev.",
     "end err.",
     "start err.",
     "learn [ms]",
@@ -120,8 +121,10 @@ def set_table(result: SetResult) -> str:
         "",
         f"Demos' spread {info['demo_spread'] * MM:.1f}, end spread "
         f"{info['demo_end_spread'] * MM:.1f}; the 10 starts carry "
-        f"{result.start_spread_ratio:.2f} of the demos' initial spread. The demos "
-        f"themselves: {100 * info['demos_inside_own_space']:.1f} % inside (index), "
+        f"{result.start_spread_ratio:.2f} of the demos' initial spread, and the "
+        "demos blended with each start's own weights have a spread of "
+        f"{result.blend_spread:.2f}. The demos themselves: "
+        f"{100 * info['demos_inside_own_space']:.1f} % inside (index), "
         f"{100 * result.demos_geometric:.1f} % (geometric).",
         "",
     ]
@@ -142,6 +145,7 @@ def set_table(result: SetResult) -> str:
                 _f(m["spread_ratio"]),  # type: ignore[arg-type]
                 _f(m["end_spread_ratio"]),  # type: ignore[arg-type]
                 _f(m["nearest_demo"] * MM, 1),  # type: ignore[operator]
+                _f(m["own_deviation"] * MM, 1),  # type: ignore[operator]
                 _f(m["end_error"] * MM, 1),  # type: ignore[operator]
                 _f(m["start_error"] * MM, 1),  # type: ignore[operator]
                 _f(r.learn_s * 1e3, 1),
@@ -167,6 +171,7 @@ HEADLINE_HEADER = (
     "spread",
     "end spread",
     "nearest demo [% spread]",
+    "own dev. [% spread]",
     "end err. [% spread]",
     "start err. [% spread]",
     "learn [ms]",
@@ -195,6 +200,7 @@ def headline_rows(results: Sequence[SetResult]) -> list[dict[str, Any]]:
                     "spread_ratio": m["spread_ratio"],  # type: ignore[dict-item]
                     "end_spread_ratio": m["end_spread_ratio"],  # type: ignore[dict-item]
                     "nearest_demo": m["nearest_demo"] / spread,  # type: ignore[operator]
+                    "own_deviation": m["own_deviation"] / spread,  # type: ignore[operator]
                     "end_error": m["end_error"] / spread,  # type: ignore[operator]
                     "start_error": m["start_error"] / spread,  # type: ignore[operator]
                     "learn_s": r.learn_s,
@@ -228,6 +234,7 @@ def headline_table(rows: Sequence[dict[str, Any]]) -> str:
                 _f(r["spread_ratio"]),
                 _f(r["end_spread_ratio"]),
                 _f(100 * r["nearest_demo"], 0),
+                _f(100 * r["own_deviation"], 1),
                 _f(100 * r["end_error"], 0),
                 _f(100 * r["start_error"], 0),
                 _f(r["learn_s"] * 1e3, 0),
