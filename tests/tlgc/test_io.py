@@ -71,7 +71,9 @@ def test_other_versions_are_refused(
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
     path = tmp_path / "future.npz"
     np.savez(path, **arrays)
-    with pytest.raises(tlgc.InvalidInput, match=r"version must be one of \(1, 2\), got 99"):
+    with pytest.raises(
+        tlgc.InvalidInput, match=r"version must be one of \(1, 2\), got 99"
+    ):
         tlgc.load(path)
 
 
