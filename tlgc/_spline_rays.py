@@ -16,6 +16,7 @@ entry points give the same numbers to the bit.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,8 @@ _CHUNK = 16384
 _NEWTON_STEPS = 4
 # Float buffers of a workspace: 27 for the solve, then rel, cos and sin.
 _RAYS = 27
+# Shapes whose views a workspace keeps.
+_MAX_VIEWS = 64
 # dg/ds of the cubic: 2 g2 and 3 g3.
 _SLOPE_FACTORS = np.array([2.0, 3.0])
 
@@ -137,6 +140,8 @@ class Workspace:
     ) -> tuple[FloatArray, IntArray, npt.NDArray[np.bool_]]:
         """Float and int buffers (count, *shape) and a bool one (made once a shape)."""
         if shape not in self._views:
+            if len(self._views) >= _MAX_VIEWS:
+                self._views.clear()
             n = math.prod(shape)
             self._views[shape] = (
                 self._float[:, :n].reshape(-1, *shape),
@@ -144,6 +149,23 @@ class Workspace:
                 self._flag[:n].reshape(shape),
             )
         return self._views[shape]
+
+
+_LOCAL = threading.local()
+
+
+def _workspace(size: int) -> Workspace:
+    """Return a workspace for blocks of ``size`` elements (this thread's if enough).
+
+    Each thread keeps one of :data:`_CHUNK` elements between calls: a fresh one
+    is megabytes that fault in page by page.
+    """
+    if size > _CHUNK:
+        return Workspace(size)
+    work: Workspace | None = getattr(_LOCAL, "work", None)
+    if work is None:
+        work = _LOCAL.work = Workspace(_CHUNK)
+    return work
 
 
 def solve(
@@ -177,7 +199,7 @@ def solve(
         # rows transposed, so that every loop runs along the sections.
         rows, m = rel.shape
         block = max(1, _CHUNK // m)
-        work = Workspace(min(rows, block) * m)
+        work = _workspace(min(rows, block) * m)
         for lo in range(0, rows, block):
             hi = min(lo + block, rows)
             floats = work.views((m, hi - lo))[0]
@@ -189,7 +211,7 @@ def solve(
         return out
     flat = out.reshape(-1)
     i, r, c, s = index.ravel(), rel.ravel(), cos.ravel(), sin.ravel()
-    work = Workspace(min(len(flat), _CHUNK))
+    work = _workspace(min(len(flat), _CHUNK))
     for lo in range(0, len(flat), _CHUNK):
         hi = lo + _CHUNK
         flat[lo:hi] = _solve(tables, i[lo:hi], r[lo:hi], c[lo:hi], s[lo:hi], work)
@@ -213,7 +235,7 @@ def solve_grid(tables: RayTables, theta: FloatArray) -> FloatArray:
     one_turn = bool(reach < _TWO_PI)
     rows = min(len(theta), _CHUNK)
     block = max(1, _CHUNK // rows)
-    work = Workspace(min(out.size, rows * block))
+    work = _workspace(min(out.size, rows * block))
     for r0 in range(0, len(theta), rows):
         th = theta[None, r0 : r0 + rows]
         cos, sin = np.cos(th), np.sin(th)

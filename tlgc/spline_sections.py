@@ -31,6 +31,8 @@ IntArray = npt.NDArray[np.intp]
 _TWO_PI = 2.0 * np.pi
 # A 2x2 map this close (relative) to a rotation and a scale is one.
 _SIMILAR = 1e-12
+# Loops per block of the knot table.
+_TABLE_BLOCK = 256
 
 
 def _wrap(angle: FloatArray) -> FloatArray:
@@ -43,7 +45,25 @@ def _wrap(angle: FloatArray) -> FloatArray:
 def _knot_table(
     breaks: FloatArray, coefs: FloatArray, counts: IntArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Knot table (n, m_max * KNOTS_PER_PIECE + 1) and start angles (n,) of loops."""
+    """Knot table (n, m_max * KNOTS_PER_PIECE + 1) and start angles (n,) of loops.
+
+    In blocks of :data:`_TABLE_BLOCK` loops, whose temporaries stay in the cache
+    and are recycled by the allocator (fresh megabytes would fault in page by
+    page); every loop's numbers are the same whatever the blocks.
+    """
+    n_sections, m_max = coefs.shape[:2]
+    table = np.empty((n_sections, m_max * KNOTS_PER_PIECE + 1))
+    start = np.empty(n_sections)
+    for lo in range(0, n_sections, _TABLE_BLOCK):
+        part = slice(lo, lo + _TABLE_BLOCK)
+        table[part], start[part] = _knot_block(breaks[part], coefs[part], counts[part])
+    return table, start
+
+
+def _knot_block(
+    breaks: FloatArray, coefs: FloatArray, counts: IntArray
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`_knot_table` of one block of loops."""
     n_sections, m_max = coefs.shape[:2]
     start = np.arctan2(coefs[:, 0, 0, 1], coefs[:, 0, 0, 0])
     frac = np.arange(KNOTS_PER_PIECE) / KNOTS_PER_PIECE
