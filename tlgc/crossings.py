@@ -363,25 +363,28 @@ def _nearest_samples(
 ) -> IntArray:
     """Return the sample of each demo whose local section is nearest a missing one.
 
-    First of equals, by a sorted search per demonstration.
+    First of equals, by one sorted search over every demonstration: demo ``j``'s
+    local sections are keyed ``j * n_points + section``.
     """
-    n_points = nearest.shape[1]
-    pick = np.empty(len(missing), dtype=np.intp)
-    for j in np.unique(miss_demo):
-        rows = np.flatnonzero(miss_demo == j)
-        order = np.argsort(nearest[j], kind="stable")
-        ranked = nearest[j][order]
-        right = np.clip(np.searchsorted(ranked, missing[rows]), 0, n_points - 1)
-        left = np.clip(right - 1, 0, n_points - 1)
-        left = order[np.searchsorted(ranked, ranked[left])]
-        right = order[np.searchsorted(ranked, ranked[right])]
-        d_left = np.abs(nearest[j][left] - missing[rows])
-        d_right = np.abs(nearest[j][right] - missing[rows])
-        tie = d_left == d_right
-        pick[rows] = np.where(
-            d_left < d_right, left, np.where(tie, np.minimum(left, right), right)
-        )
-    return pick
+    n_demos, n_points = nearest.shape
+    keys = (np.arange(n_demos)[:, None] * n_points + nearest).ravel()
+    order = np.argsort(keys, kind="stable")
+    ranked = keys[order]
+    base = miss_demo * n_points
+    query = base + missing
+    last = base + n_points - 1
+    right = np.minimum(np.maximum(np.searchsorted(ranked, query), base), last)
+    left = np.minimum(np.maximum(right - 1, base), last)
+    left = order[np.searchsorted(ranked, ranked[left])]
+    right = order[np.searchsorted(ranked, ranked[right])]
+    flat = nearest.ravel()
+    d_left = np.abs(flat[left] - query + base)
+    d_right = np.abs(flat[right] - query + base)
+    tie = d_left == d_right
+    pick = np.where(
+        d_left < d_right, left, np.where(tie, np.minimum(left, right), right)
+    )
+    return np.asarray(pick - base, dtype=np.intp)
 
 
 def local_coordinates(

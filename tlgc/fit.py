@@ -39,8 +39,21 @@ _INTERIOR = 1e-6
 
 def thickness(local: FloatArray, min_thickness: float) -> FloatArray:
     """Smallest half-width each section keeps about its origin, shape (n_points,)."""
-    spread = np.linalg.norm(local, axis=2).max(axis=1)
-    return np.maximum(_CORE_FRACTION * spread, min_thickness)
+    return np.maximum(_CORE_FRACTION * _farthest(local), min_thickness)
+
+
+def _farthest(local: FloatArray) -> FloatArray:
+    """Largest distance of each section's points from its origin, (n_points,).
+
+    ``np.linalg.norm(local, axis=2).max(axis=1)`` to the bit, point by point:
+    reductions over trailing axes of 2 and of a few points are slow.
+    """
+    x, y = local[..., 0], local[..., 1]
+    dist = np.sqrt(x * x + y * y)
+    out = dist[:, 0].copy()
+    for j in range(1, dist.shape[1]):
+        np.maximum(out, dist[:, j], out=out)
+    return out
 
 
 def upper_envelope(values: FloatArray, half_width: int) -> FloatArray:
@@ -77,7 +90,7 @@ def fit_circles(local: FloatArray, min_thickness: float) -> CircleSections:
     distances, so they never shrink below an effective point and do not jump
     where a demonstration's crossings change from one section to the next.
     """
-    radii = np.linalg.norm(local, axis=2).max(axis=1)
+    radii = _farthest(local)
     radii = upper_envelope(radii, smoothing_half_width(len(radii)))
     return CircleSections(np.maximum(radii, min_thickness))
 

@@ -524,6 +524,23 @@ def test_crossings_are_the_former_ones_to_the_bit(case):
         assert got.shape[1] > demos.shape[0]
 
 
+@pytest.mark.parametrize("noise", [0.01, 0.05])
+def test_crossings_of_jittered_demos_are_the_former_ones(noise):
+    # Jitter makes the local sections go back and forth, so segments hold
+    # sections far from their own and some demos miss planes.
+    rng = np.random.default_rng(5)
+    demos = np.array(
+        tlgc.data.synthetic_demos("helix", n_demos=4, n_points=300, rng=rng)
+    )
+    demos += rng.normal(scale=noise, size=demos.shape)
+    directrix = demos.mean(axis=0)
+    t = frames.rotation_minimizing_frames(directrix)[:, :, 0]
+    np.testing.assert_array_equal(
+        crossings.section_points(demos, directrix, t),
+        section_points(demos, directrix, t),
+    )
+
+
 def _curves() -> list[np.ndarray]:
     out = [demos.mean(axis=0) for demos in _synthetic_sets()]
     s = np.linspace(0.0, 1.0, 50)
