@@ -15,6 +15,10 @@ def test_the_readme_speed_table_is_the_benchmarks_latest_output() -> None:
     speed = readme.split("\n## Speed\n", 1)[1].split("\n## ", 1)[0]
     rows = [r for r in table_rows(results) if "correspondence" not in r]
     assert rows, "bench_core.md holds no table"
-    assert [r for r in table_rows(speed) if "correspondence" not in r] == rows
+    shown = [r for r in table_rows(speed) if "correspondence" not in r]
+    # The section also holds other benchmarks' tables (bench_poses): this one is
+    # bench_core's rows, in order, from its first.
+    start = shown.index(rows[0])
+    assert shown[start : start + len(rows)] == rows
     machine = results.splitlines()[0].removeprefix("Machine: ").split(",")[0]
     assert machine in speed
