@@ -323,7 +323,7 @@ def map_sections(
         1,
     )
     linear = cross @ np.linalg.inv(gram)
-    det = np.linalg.det(linear)
+    det = linear[:, 0, 0] * linear[:, 1, 1] - linear[:, 0, 1] * linear[:, 1, 0]
     if (det <= 0.0).any():
         i = int(np.argmax(det <= 0.0))
         raise InvalidInput(
@@ -340,24 +340,30 @@ def map_sections(
     rows = np.flatnonzero(miss > 1e-9 * np.abs(local).max(axis=(1, 2)))
     if len(rows) == 0:
         return new
-    u, v, weight = u[rows], v[rows], weight[rows]
+    every_row = len(rows) == n
+    if not every_row:
+        u, v, weight = u[rows], v[rows], weight[rows]
     if isinstance(sec, SplineSections):
         mid, mid_weight = _boundary_samples(sec, middles=True)
-        mu, mv = _mapped(model, z, centres, world_R_frame, rows, mid[rows])
+        mu, mv = _mapped(
+            model, z, centres, world_R_frame, rows, mid if every_row else mid[rows]
+        )
         u, v = np.hstack((u, mu)), np.hstack((v, mv))
-        weight = np.hstack((weight, mid_weight[rows]))
+        weight = np.hstack((weight, mid_weight if every_row else mid_weight[rows]))
         # The new loop is A times the old one, so a sample w lies as far out
         # of it as A^-1 w lies out of the old loop: the old loop's (uniform,
         # fast) table answers, exactly.
-        inv = np.linalg.inv(linear[rows])
+        inv = np.linalg.inv(linear if every_row else linear[rows])
         u, v = (
             inv[:, 0, 0, None] * u + inv[:, 0, 1, None] * v,
             inv[:, 1, 0, None] * u + inv[:, 1, 1, None] * v,
         )
-    # Padding samples (weight 0) take the direction of a real one.
-    some = np.argmax(weight > 0.0, axis=1)[:, None]
-    u = np.where(weight > 0.0, u, np.take_along_axis(u, some, axis=1))
-    v = np.where(weight > 0.0, v, np.take_along_axis(v, some, axis=1))
+    real = weight > 0.0
+    if not real.all():
+        # Padding samples (weight 0) take the direction of a real one.
+        some = np.argmax(real, axis=1)[:, None]
+        u = np.where(real, u, np.take_along_axis(u, some, axis=1))
+        v = np.where(real, v, np.take_along_axis(v, some, axis=1))
     index = np.broadcast_to(rows[:, None], u.shape)
     if isinstance(sec, SplineSections):
         bound = sec.radius_toward(index, u, v)

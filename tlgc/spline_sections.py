@@ -164,7 +164,9 @@ class SplineSections:
         size = np.abs(linear).sum(axis=(1, 2))
         skew = np.flatnonzero(np.abs(a - d) + np.abs(b + c) > _SIMILAR * size)
         table = self.knot_angles
-        if len(skew):
+        if len(skew) == self.n_sections:
+            table, start = _knot_table(self.breaks, coefs, self.n_pieces)
+        elif len(skew):
             table = table.copy()
             table[skew], start[skew] = _knot_table(
                 self.breaks[skew], coefs[skew], self.n_pieces[skew]
