@@ -300,9 +300,15 @@ def _coordinates(hull: StartHull, depth: FloatArray, plane: FloatArray) -> Float
     return weights
 
 
-def _clamp_depth(hull: StartHull, depth: FloatArray, plane: FloatArray) -> FloatArray:
-    """``z`` (k,) moved into ``[z_lo, z_hi]``, the depths ``H`` spans at ``plane``."""
+def depth_span(hull: StartHull, plane: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(z_lo, z_hi)`` (k,) each: the depths ``H`` spans at plane positions (k, 2).
+
+    For positions in ``H_2``; ``(-inf, inf)`` unless ``hull.kind`` is
+    ``"tetrahedra"`` (the depth does not matter there).
+    """
     f = hull.facets
+    if len(f) == 0:
+        return np.full(len(plane), -np.inf), np.full(len(plane), np.inf)
     # On facet f: a_z z + a_x x + a_y y + b = 0.
     at = -(plane @ f[:, 1:3].T + f[:, 3]) / f[:, 0]
     upper = f[:, 0] > 0.0
@@ -310,7 +316,12 @@ def _clamp_depth(hull: StartHull, depth: FloatArray, plane: FloatArray) -> Float
     lo = np.max(np.where(upper, -np.inf, at), axis=1)
     mid = 0.5 * (lo + hi)
     crossed = lo > hi
-    lo, hi = np.where(crossed, mid, lo), np.where(crossed, mid, hi)
+    return np.where(crossed, mid, lo), np.where(crossed, mid, hi)
+
+
+def _clamp_depth(hull: StartHull, depth: FloatArray, plane: FloatArray) -> FloatArray:
+    """``z`` (k,) moved into the depths ``H`` spans at ``plane``."""
+    lo, hi = depth_span(hull, plane)
     return np.asarray(np.clip(depth, lo, hi), dtype=np.float64)
 
 

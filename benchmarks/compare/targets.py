@@ -1,10 +1,11 @@
 """Issue 11's targets for ``correspondence="demos"``: per set, from the comparison.
 
 Beside the ten starts of every method, each TLGC ``"demos"`` model reproduces
-from :data:`N_HULL` more starts drawn from the demos' start hull (Dirichlet(1)
-and Dirichlet(0.3) blends of their first points, and blends moved along the
-first tangent to a depth drawn uniformly from the demos' start depths), and
-:func:`tlgc.contains` of its own cylinder judges every point of them.
+from :data:`N_HULL` more starts drawn from the demos' start hull (the convex
+hull of their first points: Dirichlet(1) and Dirichlet(0.3) blends of them,
+and blends moved along the first tangent to a depth drawn uniformly from the
+depths the hull spans there), and :func:`tlgc.contains` of its own cylinder
+judges every point of them.
 """
 
 from __future__ import annotations
@@ -50,11 +51,14 @@ def hull_starts(model: tlgc.GeneralizedCylinder, seed: int) -> FloatArray:
     uniform = rng.dirichlet(np.ones(n), size=third) @ firsts
     edges = rng.dirichlet(np.full(n, 0.3), size=third) @ firsts
     deep = rng.dirichlet(np.ones(n), size=N_HULL - 2 * third) @ firsts
-    t0 = model.frames[0, :, 0]
-    lo, hi = tlgc.approach.start_band(model)
-    deep += (rng.uniform(lo, hi, len(deep)) - (deep - model.directrix[0]) @ t0)[
-        :, None
-    ] * t0
+    frame = model.frames[0]
+    local = (deep - model.directrix[0]) @ frame
+    hull = tlgc.barycentric.start_hull(model)
+    lo, hi = tlgc.barycentric.depth_span(hull, local[:, 1:])
+    band_lo, band_hi = tlgc.approach.start_band(model)
+    lo, hi = np.maximum(lo, band_lo), np.minimum(hi, band_hi)
+    depth = lo + rng.uniform(size=len(deep)) * (hi - lo)
+    deep += (depth - local[:, 0])[:, None] * frame[:, 0]
     return np.concatenate((uniform, edges, deep))
 
 

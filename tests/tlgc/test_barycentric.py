@@ -85,6 +85,9 @@ def test_a_depth_beyond_the_hull_is_moved_into_its_span(
     # Far below and far above: the hull's lowest and highest depth there.
     assert (spans[0] <= depth + 1e-12).all()
     assert (spans[1] >= depth - 1e-12).all()
+    lo, hi = tlgc.barycentric.depth_span(hull, local[:, 1:])
+    np.testing.assert_allclose(spans[0], lo, atol=1e-12)
+    np.testing.assert_allclose(spans[1], hi, atol=1e-12)
 
 
 def test_weights_move_continuously_with_the_start(

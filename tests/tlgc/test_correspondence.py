@@ -225,32 +225,59 @@ def test_a_start_outside_the_section_and_hull_raises_or_clamps(
     assert tlgc.contains(model, path).all()
 
 
-@pytest.mark.parametrize("case", ["two", "collinear", "identical"])
+@pytest.mark.parametrize("case", ["two", "collinear", "identical", "coplanar"])
 def test_degenerate_demo_sets_give_finite_paths_from_their_starts(case: str) -> None:
     rng = np.random.default_rng(9)
-    base = tlgc.data.synthetic_demos("helix", n_demos=3, n_points=80, rng=rng)
+    base = tlgc.data.synthetic_demos("helix", n_demos=4, n_points=80, rng=rng)
     if case == "two":
         demos = base[:2]
     elif case == "collinear":
         shift = np.array([0.0, 0.02, 0.0])
         demos = [base[0] + f * shift for f in (-1.0, 0.0, 1.0)]
-    else:
+    elif case == "identical":
         demos = [base[0]] * 3
+    else:
+        demos = base
     model = tlgc.encode(demos)
     own = model.trimmed_demos[:, 0]
-    starts = np.concatenate((own, tlgc.sample_starts(model, 10, rng)))
-    paths = reproduce(model, starts, outside="clamp")
-    assert np.isfinite(paths).all()
-    np.testing.assert_allclose(paths[: len(own), 0], own, atol=1e-9)
-    # Wherever the demonstrations themselves are inside, so are their own paths.
-    demos_in = tlgc.contains(model, model.trimmed_demos.reshape(-1, 3))
-    assert tlgc.contains(model, paths[: len(own)].reshape(-1, 3))[demos_in].all()
-    assert tlgc.contains(model, paths.reshape(-1, 3)).mean() >= 0.95
-    hull = tlgc.barycentric.start_hull(model)
-    assert (
-        hull.kind
-        == {"two": "segment", "collinear": "segment", "identical": "point"}[case]
+    lo, _ = tlgc.approach.start_band(model)
+    far = (
+        model.directrix[0]
+        + 10.0 * model.sections.max_radius()[0] * (model.frames[0, :, 1])
     )
+    behind = model.directrix[0] + (lo - 1.0) * model.frames[0, :, 0]
+    starts = np.concatenate(
+        (own, tlgc.sample_starts(model, 10, rng), far[None], behind[None])
+    )
+    for strategy in ("fixed", "convergent", "divergent"):
+        paths = reproduce(model, starts, strategy=strategy, outside="clamp")
+        assert np.isfinite(paths).all()
+        np.testing.assert_allclose(paths[: len(own), 0], own, atol=1e-9)
+        # Wherever the demonstrations themselves are inside, so are their paths.
+        demos_in = tlgc.contains(model, model.trimmed_demos.reshape(-1, 3))
+        own_in = tlgc.contains(model, paths[: len(own)].reshape(-1, 3))
+        assert own_in[demos_in].all()
+        assert tlgc.contains(model, paths.reshape(-1, 3)).mean() >= 0.95
+    for start in (far, behind):
+        with pytest.raises(tlgc.InvalidInput, match="start"):
+            reproduce(model, start)
+    kinds = {
+        "two": "segment",
+        "collinear": "segment",
+        "identical": "point",
+        "coplanar": "triangles",
+    }
+    assert tlgc.barycentric.start_hull(model).kind == kinds[case]
+
+
+def test_starts_that_are_not_numbers_are_refused(
+    model: tlgc.GeneralizedCylinder,
+) -> None:
+    start = model.trimmed_demos[0, 0].copy()
+    for bad in (np.nan, np.inf):
+        start[1] = bad
+        with pytest.raises(tlgc.InvalidInput, match="finite"):
+            reproduce(model, start, outside="clamp")
 
 
 def test_obstacles_with_both_methods_are_cleared(
