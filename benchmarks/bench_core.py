@@ -19,6 +19,7 @@ import numpy as np
 
 import tlgc
 from benchmarks.compare import report, speed
+from tlgc import _memory
 
 KINDS = ("circle", "ellipse", "spline")
 
@@ -111,6 +112,12 @@ def main() -> None:
         "--headline-only", action="store_true", help="skip the growth sweep"
     )
     parser.add_argument(
+        "--keep-freed-memory",
+        action="store_true",
+        help="let glibc keep freed memory first (tlgc._memory.keep_freed_memory): "
+        "no page faults for arrays freed and made again",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=RESULTS,
@@ -119,7 +126,12 @@ def main() -> None:
     )
     args = parser.parse_args()
     repeats = 3 if args.quick else 9
-    lines = [report.machine_line(report.machine()), "", *headline(repeats)]
+    kept = args.keep_freed_memory and _memory.keep_freed_memory()
+    memory = (
+        "Freed memory kept by glibc (`tlgc._memory.keep_freed_memory`): "
+        f"{'yes' if kept else 'no, its defaults'}."
+    )
+    lines = [report.machine_line(report.machine()), "", memory, "", *headline(repeats)]
     if not args.headline_only:
         lines += ["", report.speed_tables(speed.run_speed())]
     text = "\n".join(lines) + "\n"

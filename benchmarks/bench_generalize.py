@@ -15,6 +15,7 @@ best similarity ``(s, R)`` between the two directrices is allowed for:
 
 from __future__ import annotations
 
+import argparse
 import time
 from collections.abc import Callable
 from functools import partial
@@ -22,6 +23,7 @@ from functools import partial
 import numpy as np
 
 import tlgc
+from tlgc import _memory
 from tlgc.similarity import similarity_from_landmarks
 
 
@@ -183,5 +185,13 @@ def timings() -> None:
 
 
 if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument(
+        "--keep-freed-memory",
+        action="store_true",
+        help="let glibc keep freed memory first (tlgc._memory.keep_freed_memory)",
+    )
+    if parser.parse_args().keep_freed_memory:
+        print(f"freed memory kept by glibc: {_memory.keep_freed_memory()}")
     distortion_table(_model("ellipse"))
     timings()
