@@ -303,12 +303,18 @@ def _coordinates(hull: StartHull, depth: FloatArray, plane: FloatArray) -> Float
 def depth_span(hull: StartHull, plane: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``(z_lo, z_hi)`` (k,) each: the depths ``H`` spans at plane positions (k, 2).
 
-    For positions in ``H_2``; ``(-inf, inf)`` unless ``hull.kind`` is
-    ``"tetrahedra"`` (the depth does not matter there).
+    For positions in ``H_2``. Where the starts span a plane or a line that is
+    not along the tangent, one depth (``z_lo = z_hi``, the blend of the
+    ``z_j`` with the position's weights); where they share one plane position,
+    their smallest and largest depth.
     """
     f = hull.facets
-    if len(f) == 0:
-        return np.full(len(plane), -np.inf), np.full(len(plane), np.inf)
+    z = hull.points[:, 0]
+    if hull.kind == "point":
+        return np.full(len(plane), z.min()), np.full(len(plane), z.max())
+    if hull.kind != "tetrahedra":
+        at = _coordinates(hull, np.zeros(len(plane)), plane) @ z
+        return at, at.copy()
     # On facet f: a_z z + a_x x + a_y y + b = 0.
     at = -(plane @ f[:, 1:3].T + f[:, 3]) / f[:, 0]
     upper = f[:, 0] > 0.0

@@ -136,7 +136,12 @@ def test_degenerate_starts_give_finite_convex_weights(case: str, kind: str) -> N
     assert np.isfinite(got.nearest).all()
     assert (got.weights >= 0.0).all()
     np.testing.assert_allclose(got.weights.sum(axis=1), 1.0, atol=1e-12)
+    lo, hi = tlgc.barycentric.depth_span(hull, got.nearest)
+    assert (lo <= hi).all()
     if kind != "point":
+        # The starts span no volume: one depth at each place, their blend's.
+        np.testing.assert_allclose(lo, got.weights @ hull.points[:, 0], atol=1e-12)
+        np.testing.assert_allclose(hi, lo)
         # Every demonstration's own start is a vertex: its own weight.
         own = got.weights[: model.n_demos]
         np.testing.assert_allclose(own, np.eye(model.n_demos), atol=1e-9)
