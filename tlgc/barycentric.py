@@ -36,6 +36,7 @@ reproductions the same way).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -94,6 +95,21 @@ class StartHull:
     edges: IntArray
     facets: FloatArray
     scale: float
+
+    @cached_property
+    def edge_geometry(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Each edge of ``H_2``: its first vertex, its vector, its inward normal.
+
+        Shapes (e, 2); the normal is ``(e_y, -e_x)`` or its opposite, whichever
+        points to the starts' centre.
+        """
+        pts = self.points[:, 1:]
+        a = pts[self.edges[:, 0]]
+        e = pts[self.edges[:, 1]] - a
+        normal = np.column_stack((e[:, 1], -e[:, 0]))
+        towards = np.einsum("mi,mi->m", pts.mean(axis=0) - a, normal)
+        normal *= np.where(towards < 0.0, -1.0, 1.0)[:, None]
+        return a, e, normal
 
 
 def start_hull(model: GeneralizedCylinder) -> StartHull:
@@ -247,30 +263,29 @@ def _nearest_in_shadow(hull: StartHull, q: FloatArray) -> tuple[FloatArray, Floa
         centre = hull.points[:, 1:].mean(axis=0)
         nearest = np.broadcast_to(centre, q.shape).copy()
         return nearest, np.linalg.norm(q - nearest, axis=1)
-    pts = hull.points[:, 1:]
-    a = pts[hull.edges[:, 0]]
-    e = pts[hull.edges[:, 1]] - a
+    a, e, inward = hull.edge_geometry
+    nearest, gap = q.copy(), np.zeros(len(q))
+    if hull.kind == "segment":
+        out = np.arange(len(q))
+    else:
+        # Inside the polygon (on the inner side of every edge): q itself.
+        side = q @ inward.T - np.einsum("mi,mi->m", a, inward)
+        out = np.flatnonzero((side < 0.0).any(axis=1))
+    if len(out) == 0:
+        return nearest, gap
+    rel = q[out, None, :] - a[None]
     length2 = np.einsum("mi,mi->m", e, e)
-    rel = q[:, None, :] - a[None]
     s = np.divide(
         np.einsum("kmi,mi->km", rel, e),
         length2,
-        out=np.zeros((len(q), len(a))),
+        out=np.zeros((len(out), len(a))),
         where=length2 > 0.0,
     )
     foot = a[None] + np.clip(s, 0.0, 1.0)[..., None] * e[None]
-    dist = np.linalg.norm(q[:, None, :] - foot, axis=2)
+    dist = np.linalg.norm(rel - (foot - a[None]), axis=2)
     best = np.argmin(dist, axis=1)
-    rows = np.arange(len(q))
-    nearest, gap = foot[rows, best], dist[rows, best]
-    if hull.kind != "segment":
-        # Inside the polygon (on the centre's side of every edge): q itself.
-        centre = pts.mean(axis=0)
-        cross = rel[..., 0] * e[None, :, 1] - rel[..., 1] * e[None, :, 0]
-        ref = (centre - a)[:, 0] * e[:, 1] - (centre - a)[:, 1] * e[:, 0]
-        inside = (cross * np.sign(ref)[None] >= 0.0).all(axis=1)
-        nearest[inside] = q[inside]
-        gap[inside] = 0.0
+    rows = np.arange(len(out))
+    nearest[out], gap[out] = foot[rows, best], dist[rows, best]
     return nearest, gap
 
 
