@@ -10,6 +10,8 @@ section* is its nearest directrix sample on its own pass of the skill.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import numpy.typing as npt
 
@@ -26,6 +28,8 @@ _BAND = 2
 # enough to be recycled by the allocator instead of faulting in fresh pages).
 _ROUNDS = 2 * _BAND + 3
 _BLOCK = 8192
+# Elements per block of the walk, whose buffers each thread keeps.
+_WALK_BLOCK = 32768
 
 
 def effective_points(
@@ -188,7 +192,7 @@ def _window_min(
     """
     index = np.empty(len(at), dtype=np.intp)
     low = np.empty(len(at))
-    rows = max(1, _BLOCK // (last - first + 1))
+    rows = max(1, _WALK_BLOCK // (last - first + 1))
     for lo in range(0, len(at), rows):
         part = slice(lo, lo + rows)
         index[part], low[part] = _block_min(
@@ -206,11 +210,12 @@ def _block_min(
 ) -> tuple[IntArray, FloatArray]:
     # Candidates along axis 0 and points along axis 1, so that every numpy loop
     # runs along the points; take(mode="clip") is the edge-padded window.
-    window = at + np.arange(first, last + 1)[:, None]
-    dist = columns[0].take(window, mode="clip")
+    shape = (last - first + 1, len(at))
+    window, dist, term = _walk_buffers(shape)
+    np.add(at, np.arange(first, last + 1)[:, None], out=window)
+    columns[0].take(window, out=dist, mode="clip")
     np.subtract(dist, xs[0], out=dist)
     np.square(dist, out=dist)
-    term = np.empty_like(dist)
     for col, xk in zip(columns[1:], xs[1:], strict=True):
         col.take(window, out=term, mode="clip")
         np.subtract(term, xk, out=term)
@@ -218,6 +223,26 @@ def _block_min(
         np.add(dist, term, out=dist)
     low = np.minimum.reduce(dist, axis=0)
     return at + first + _first_argmin(dist, low), low
+
+
+_LOCAL = threading.local()
+
+
+def _walk_buffers(shape: tuple[int, int]) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Window, distance and term arrays of ``shape`` (:data:`_WALK_BLOCK` or less).
+
+    Views into buffers each thread keeps between calls: fresh arrays of a
+    block's size would fault their pages in on every call.
+    """
+    size = shape[0] * shape[1]
+    buffers = getattr(_LOCAL, "walk", None)
+    if buffers is None or buffers[0].size < size:
+        buffers = _LOCAL.walk = (
+            np.empty(max(size, _WALK_BLOCK), dtype=np.intp),
+            np.empty(max(size, _WALK_BLOCK)),
+            np.empty(max(size, _WALK_BLOCK)),
+        )
+    return tuple(b[:size].reshape(shape) for b in buffers)  # type: ignore[return-value]
 
 
 def _first_argmin(dist: FloatArray, low: FloatArray) -> IntArray:
