@@ -201,7 +201,10 @@ class SplineSections:
             np.asarray(x, dtype=np.float64),
             np.asarray(y, dtype=np.float64),
         )
-        rel = np.mod(np.arctan2(y, x) - self.start_angle[index], _TWO_PI)
+        rel = np.arctan2(y, x) - self.start_angle[index]
+        # Both angles in [-pi, pi] (as every fit and map makes them): their
+        # difference is within a turn either way.
+        rel = _wrap(rel) if self._starts_within_half_turn else np.mod(rel, _TWO_PI)
         length = np.sqrt(x * x + y * y)  # hypot is ten times slower
         return _spline_rays.solve(self._tables, index, rel, x / length, y / length)
 
@@ -213,6 +216,10 @@ class SplineSections:
         blocks whose pieces stay in the cache.
         """
         return _spline_rays.solve_grid(self._tables, theta)
+
+    @cached_property
+    def _starts_within_half_turn(self) -> bool:
+        return bool(np.abs(self.start_angle).max(initial=0.0) <= np.pi)
 
     @cached_property
     def _tables(self) -> _spline_rays.RayTables:
