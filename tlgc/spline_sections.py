@@ -67,17 +67,26 @@ def _knot_block(
     n_sections, m_max = coefs.shape[:2]
     start = np.arctan2(coefs[:, 0, 0, 1], coefs[:, 0, 0, 0])
     frac = np.arange(KNOTS_PER_PIECE) / KNOTS_PER_PIECE
-    # Knot j of every piece at once, shape (KNOTS_PER_PIECE, n, m): long
-    # contiguous rows instead of a trailing axis of length 4 (or 2).
-    s = np.diff(breaks, axis=1) * frac[:, None, None]
-    by_axis = np.ascontiguousarray(coefs.transpose(3, 2, 0, 1))  # (axis, d, n, m)
-    x, y = (a0 + s * (a1 + s * (a2 + s * a3)) for a0, a1, a2, a3 in by_axis)
-    angles = np.arctan2(y, x).transpose(1, 2, 0).reshape(n_sections, -1)
-    rel = _wrap(angles - start[:, None])
+    length = np.diff(breaks, axis=1)
+    by_axis = [[coefs[:, :, d, axis] for d in range(4)] for axis in (0, 1)]
+    angles = np.empty((n_sections, m_max, KNOTS_PER_PIECE))
+    # Knot 0 of a piece is its first break point, the constant coefficients.
+    angles[:, :, 0] = np.arctan2(by_axis[1][0], by_axis[0][0])
+    for j in range(1, KNOTS_PER_PIECE):
+        s = length * frac[j]
+        x, y = (a0 + s * (a1 + s * (a2 + s * a3)) for a0, a1, a2, a3 in by_axis)
+        angles[:, :, j] = np.arctan2(y, x)
+    flat = angles.reshape(n_sections, -1)
+    flat -= start[:, None]
+    rel = _wrap(flat)
     rel[:, 0] = 0.0
-    used = np.arange(m_max * KNOTS_PER_PIECE) < (counts * KNOTS_PER_PIECE)[:, None]
-    table = np.full((n_sections, m_max * KNOTS_PER_PIECE + 1), _TWO_PI)
-    table[:, :-1] = np.where(used, rel, _TWO_PI)
+    table = np.empty((n_sections, m_max * KNOTS_PER_PIECE + 1))
+    table[:, -1] = _TWO_PI
+    if counts.min(initial=m_max) == m_max:
+        table[:, :-1] = rel
+    else:
+        used = np.arange(m_max * KNOTS_PER_PIECE) < (counts * KNOTS_PER_PIECE)[:, None]
+        table[:, :-1] = np.where(used, rel, _TWO_PI)
     return table, start
 
 
@@ -156,8 +165,13 @@ class SplineSections:
         c, d = linear[:, 1, 0, None, None], linear[:, 1, 1, None, None]
         cx, cy = self.coefs[..., 0], self.coefs[..., 1]
         coefs = np.empty_like(self.coefs)
-        coefs[..., 0] = a * cx + b * cy
-        coefs[..., 1] = c * cx + d * cy
+        term = np.empty(cx.shape)
+        for axis, (p, q) in enumerate(((a, b), (c, d))):
+            # p x + q y, summed in that order.
+            out = coefs[..., axis]
+            np.multiply(p, cx, out=out)
+            np.multiply(q, cy, out=term)
+            out += term
         a, b, c, d = a[:, 0, 0], b[:, 0, 0], c[:, 0, 0], d[:, 0, 0]
         start = np.mod(self.start_angle + np.arctan2(c - b, a + d) + np.pi, _TWO_PI)
         start -= np.pi
