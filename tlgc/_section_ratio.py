@@ -97,7 +97,15 @@ def _reach(model: GeneralizedCylinder, p: Planes) -> FloatArray:
     cached = model._cache.get("pair_reach")
     if isinstance(cached, np.ndarray):
         return cached
-    rho_max = model.sections.max_radius()
+    sections = model.sections
+    vertices = getattr(sections, "coefs", None)
+    if sections.kind == "spline" and vertices is not None:
+        # Twice the farthest loop vertex (a piece's first point): sampling every
+        # loop finely costs more than all the searches. A pair beyond a reach
+        # too short would only be missed: a point it holds counts as outside.
+        rho_max = 2.0 * np.linalg.norm(vertices[:, :, 0, :], axis=-1).max(axis=1)
+    else:
+        rho_max = sections.max_radius()
     steps = np.linalg.norm(np.diff(p.centres, axis=0), axis=1)
     reach = (np.maximum(rho_max[:-1], rho_max[1:]) + steps) * (1.0 + _SLACK)
     model._cache["pair_reach"] = reach
