@@ -29,8 +29,8 @@ a point, with equal weights ``1/n``. No case divides by zero.
 
 Outside ``H_2``, :func:`start_weights` also answers the fraction ``beta`` of
 the way from ``p_H`` to where the ray from ``p_H`` through ``q`` leaves the first
-section: ``q = (1 - beta) p_H + beta g`` (:mod:`tlgc.correspondence` blends two
-reproductions the same way).
+section (:mod:`tlgc._section_exit`): ``q = (1 - beta) p_H + beta g``
+(:mod:`tlgc.correspondence` blends two reproductions the same way).
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import ConvexHull, Delaunay, QhullError
 
+from tlgc import _section_exit
 from tlgc.cylinder import GeneralizedCylinder
 
 FloatArray = npt.NDArray[np.float64]
@@ -56,8 +57,6 @@ _FLAT = 1e-9
 _THIN = 1e-6
 # Facets of H whose normal is this close to the plane bound no depth.
 _UPRIGHT = 1e-12
-# Bisection steps for where a ray leaves the first section (2^-45 of its length).
-_BISECTIONS = 45
 
 
 @dataclass(frozen=True)
@@ -251,7 +250,7 @@ def start_weights(
     boundary = np.zeros((k, 2))
     out = np.flatnonzero(gap > _ON_HULL * hull.scale)
     if len(out):
-        g, reach = _exit_point(model, nearest[out], q[out])
+        g, reach, _ = _section_exit.exit_points(model, nearest[out], q[out])
         boundary[out] = g
         beta[out] = np.where(np.isfinite(reach), gap[out] / reach, np.inf)
     return StartWeights(weights, beta, boundary, nearest)
@@ -344,35 +343,3 @@ def _clamp_depth(hull: StartHull, depth: FloatArray, plane: FloatArray) -> Float
     """``z`` (k,) moved into the depths ``H`` spans at ``plane``."""
     lo, hi = depth_span(hull, plane)
     return np.asarray(np.clip(depth, lo, hi), dtype=np.float64)
-
-
-def _exit_point(
-    model: GeneralizedCylinder, origin: FloatArray, q: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Where the rays from ``origin`` (k, 2) through ``q`` leave the first section.
-
-    Returns the exit points (k, 2) and their distances from ``origin`` (k,);
-    ``inf`` where ``origin`` itself is not inside the section. Bisection on the
-    sign of ``|x| - rho_0(angle(x))`` along the ray, from inside (``origin``) to
-    outside (beyond the section's largest radius).
-    """
-    sections = model.sections
-    zero = np.zeros(len(q), dtype=np.intp)
-    direction = q - origin
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-
-    def excess(x: FloatArray) -> FloatArray:
-        rho = sections.radius_at(zero, np.arctan2(x[:, 1], x[:, 0]))
-        return np.asarray(np.hypot(x[:, 0], x[:, 1]) - rho, dtype=np.float64)
-
-    start_ok = excess(origin) < 0.0
-    lo = np.zeros(len(q))
-    radius = float(sections.select(slice(0, 1)).max_radius()[0])
-    hi = np.full(len(q), 2.0 * radius + 1e-300) + np.linalg.norm(origin, axis=1)
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        outside = excess(origin + mid[:, None] * direction) >= 0.0
-        hi = np.where(outside, mid, hi)
-        lo = np.where(outside, lo, mid)
-    reach = np.where(start_ok, lo, np.inf)
-    return origin + lo[:, None] * direction, reach

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import tlgc
+from tlgc import _section_exit
 from tlgc.barycentric import start_hull, start_weights
 
 
@@ -164,3 +165,36 @@ def test_a_start_outside_the_shadow_reports_its_way_to_the_section(
     np.testing.assert_allclose(
         (1 - b) * got.nearest[out] + b * got.boundary[out], plane[out], atol=1e-9
     )
+
+
+def test_rays_leave_the_first_section_on_its_boundary(
+    model: tlgc.GeneralizedCylinder,
+) -> None:
+    rng = np.random.default_rng(6)
+    theta = rng.uniform(0.0, 2.0 * np.pi, 200)
+    rho = model.sections.radius_at(np.zeros(200, dtype=np.intp), theta)
+    unit = np.column_stack((np.cos(theta), np.sin(theta)))
+    phi = rng.uniform(0.0, 2.0 * np.pi, 200)
+    rho_phi = model.sections.radius_at(np.zeros(200, dtype=np.intp), phi)
+    origin = 0.3 * rng.uniform(size=(200, 1)) * rho_phi[:, None]
+    origin = origin * np.column_stack((np.cos(phi), np.sin(phi)))
+    # Targets inside (a tenth short of the boundary) and outside (beyond it).
+    for scale, inside in ((0.9, True), (1.5, False)):
+        q = scale * rho[:, None] * unit
+        exit_, reach, q_inside = _section_exit.exit_points(model, origin, q)
+        assert (q_inside == inside).all()
+        np.testing.assert_allclose(
+            np.linalg.norm(exit_ - origin, axis=1), reach, rtol=1e-12
+        )
+        radius = model.sections.radius_at(
+            np.zeros(200, dtype=np.intp), np.arctan2(exit_[:, 1], exit_[:, 0])
+        )
+        gap = np.linalg.norm(exit_, axis=1) - radius
+        if inside:
+            # Beyond the target, on the tabulated boundary.
+            assert (reach >= np.linalg.norm(q - origin, axis=1)).all()
+            assert np.abs(gap).max() <= 1e-3 * radius.max()
+        else:
+            # Refined onto the section itself, from inside.
+            assert (gap <= 0.0).all()
+            assert gap.min() >= -1e-9 * radius.max()
