@@ -23,13 +23,11 @@ IntArray = npt.NDArray[np.intp]
 _WALK = 8
 _STRIDE = 16
 _BAND = 2
-# Sections of every segment tested on a dense grid (the rest are listed), and
-# elements per block of the dense work (its arrays stay in the cache, and small
-# enough to be recycled by the allocator instead of faulting in fresh pages).
+# Sections of every segment tested on a dense grid (the rest are listed).
 _ROUNDS = 2 * _BAND + 3
-_BLOCK = 8192
-# Elements per block of the walk, whose buffers each thread keeps.
-_WALK_BLOCK = 32768
+# Elements per block of the walk and of the dense grid: their arrays stay in
+# the cache, in buffers each thread keeps (:func:`_scratch`).
+_SCRATCH = 32768
 
 
 def effective_points(
@@ -192,7 +190,7 @@ def _window_min(
     """
     index = np.empty(len(at), dtype=np.intp)
     low = np.empty(len(at))
-    rows = max(1, _WALK_BLOCK // (last - first + 1))
+    rows = max(1, _SCRATCH // (last - first + 1))
     for lo in range(0, len(at), rows):
         part = slice(lo, lo + rows)
         index[part], low[part] = _block_min(
@@ -229,20 +227,9 @@ _LOCAL = threading.local()
 
 
 def _walk_buffers(shape: tuple[int, int]) -> tuple[IntArray, FloatArray, FloatArray]:
-    """Window, distance and term arrays of ``shape`` (:data:`_WALK_BLOCK` or less).
-
-    Views into buffers each thread keeps between calls: fresh arrays of a
-    block's size would fault their pages in on every call.
-    """
-    size = shape[0] * shape[1]
-    buffers = getattr(_LOCAL, "walk", None)
-    if buffers is None or buffers[0].size < size:
-        buffers = _LOCAL.walk = (
-            np.empty(max(size, _WALK_BLOCK), dtype=np.intp),
-            np.empty(max(size, _WALK_BLOCK)),
-            np.empty(max(size, _WALK_BLOCK)),
-        )
-    return tuple(b[:size].reshape(shape) for b in buffers)  # type: ignore[return-value]
+    """Window, distance and term arrays of ``shape`` (see :func:`_scratch`)."""
+    ints, floats, _ = _scratch("walk", shape, 1, 2, 0)
+    return ints[0], floats[0], floats[1]
 
 
 def _first_argmin(dist: FloatArray, low: FloatArray) -> IntArray:
@@ -283,7 +270,7 @@ def _all_crossings(
     # The first _ROUNDS sections of every segment on a dense grid, block by
     # block; the rest (segments whose local sections are far apart) listed.
     parts = []
-    rows = max(1, _BLOCK // _ROUNDS)
+    rows = max(1, _SCRATCH // _ROUNDS)
     for g0 in range(0, len(lo), rows):
         parts.append(_dense_crossings(x, cs, ts, seg_index, lo, hi, g0, rows))
     parts.append(_listed_crossings(x, cs, ts, seg_index, lo, hi))
@@ -348,16 +335,65 @@ def _dense_crossings(
     g0: int,
     rows: int,
 ) -> Crossings:
-    """Crossings of segments ``g0:g0 + rows`` with their first ``_ROUNDS`` sections."""
+    """Crossings of segments ``g0:g0 + rows`` with their first ``_ROUNDS`` sections.
+
+    :func:`_plane_values` and :func:`_crossing_mask` computed into this
+    thread's buffers (the same numbers).
+    """
     seg = seg_index[g0 : g0 + rows]
-    first = lo[g0 : g0 + rows]
-    section = first + np.arange(_ROUNDS)[:, None]  # (rounds, segments)
-    valid = section <= hi[g0 : g0 + rows]
-    f0, f1 = _plane_values(x, cs, ts, (seg, seg + 1), section)
-    hit = _crossing_mask(f0, f1) & valid
+    shape = (_ROUNDS, len(seg))
+    ints, floats, flags = _scratch("dense", shape, 1, 9, 3)
+    section = ints[0]
+    np.add(lo[g0 : g0 + rows], np.arange(_ROUNDS)[:, None], out=section)
+    c, v, (f0, f1, term) = floats[:3], floats[3:6], floats[6:]
+    for k in range(3):
+        cs[k].take(section, out=c[k], mode="clip")
+        ts[k].take(section, out=v[k], mode="clip")
+    for f, sample in ((f0, seg), (f1, seg + 1)):
+        p = [col.take(sample, mode="clip") for col in x]
+        # (p0 - c0) v0 + (p2 - c2) v2 + (p1 - c1) v1, in that order.
+        for k, out in ((0, f), (2, term), (1, term)):
+            np.subtract(p[k], c[k], out=out)
+            np.multiply(out, v[k], out=out)
+            if k:
+                np.add(f, term, out=f)
+    hit, up, down = flags
+    # ((f0 <= 0) & (f1 > 0)) | ((f0 >= 0) & (f1 < 0)), on the valid grid.
+    np.less_equal(f0, 0.0, out=up)
+    np.greater(f1, 0.0, out=hit)
+    np.logical_and(up, hit, out=up)
+    np.greater_equal(f0, 0.0, out=down)
+    np.less(f1, 0.0, out=hit)
+    np.logical_and(down, hit, out=down)
+    np.logical_or(up, down, out=hit)
+    np.less_equal(section, hi[g0 : g0 + rows], out=up)
+    np.logical_and(hit, up, out=hit)
     # Transposed: the hits in (segment, section) order.
     col, row = np.nonzero(hit.T)
     return seg[col], section[row, col], f0[row, col], f1[row, col]
+
+
+def _scratch(
+    name: str, shape: tuple[int, int], n_int: int, n_float: int, n_bool: int
+) -> tuple[IntArray, FloatArray, npt.NDArray[np.bool_]]:
+    """Int, float and bool arrays (count, *shape), views into this thread's buffers.
+
+    Kept between calls under ``name``: fresh arrays of a block's size would
+    fault their pages in on every call. The views are valid until the next
+    call with the same name.
+    """
+    size = shape[0] * shape[1]
+    store: dict[str, tuple[np.ndarray, ...]] = getattr(_LOCAL, "scratch", None) or {}
+    _LOCAL.scratch = store
+    have = store.get(name)
+    if have is None or have[1].shape[1] < size:
+        room = max(size, _SCRATCH)
+        have = store[name] = (
+            np.empty((n_int, room), dtype=np.intp),
+            np.empty((n_float, room)),
+            np.empty((n_bool, room), dtype=bool),
+        )
+    return tuple(a[:, :size].reshape(-1, *shape) for a in have)  # type: ignore[return-value]
 
 
 def _listed_crossings(
