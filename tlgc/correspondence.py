@@ -194,6 +194,7 @@ def _blend(
     k, size = len(weights), model.n_points
     shape = (k, size, 3)
     factors = shrink(model)
+    active = _active_samples(model, factors)
     if plan is None:
         paths = (weights @ demos).reshape(shape)
         lam = blend_factors.concentration(weights)[:, None]
@@ -202,23 +203,16 @@ def _blend(
         nearest = np.eye(n)[np.argmax(weights, axis=1)]
         target = (1.0 - final)[:, None] / n + final[:, None] * nearest
         diff = weights - target
-        paths = (target @ demos).reshape(shape)
-        paths += a[..., None] * (diff @ demos).reshape(shape)
-        # |w(i)|^2 = |T|^2 + 2 a T.(w - T) + a^2 |w - T|^2, then lambda.
-        square = np.einsum("kj,kj->k", target, target)[:, None]
-        square = square + a * (
-            2.0 * np.einsum("kj,kj->k", target, diff)[:, None]
-            + a * np.einsum("kj,kj->k", diff, diff)[:, None]
-        )
-        lam = (
-            np.clip((square - 1.0 / n) / (1.0 - 1.0 / n), 0.0, 1.0)
-            if n > 1
-            else np.ones((k, size))
-        )
-    active = _active_samples(model, factors)
+        # T X + a (w - T) X, in place; the mean's blend is the directrix.
+        paths = (diff @ demos).reshape(shape)
+        paths *= a[..., None]
+        if final.any():
+            paths += (target @ demos).reshape(shape)
+        else:
+            paths += model.directrix
+        lam = _concentration_along(target, diff, a[:, active], n)
     if len(active):
-        lam_a = lam if lam.shape[1] == 1 else lam[:, active]
-        scale = np.power(lam_a, factors.pull[active]) * factors.squeeze[active]
+        scale = np.power(lam, factors.pull[active]) * factors.squeeze[active]
         c = model.directrix[active]
         part = paths[:, active]
         part -= c
@@ -226,6 +220,23 @@ def _blend(
         part += c
         paths[:, active] = part
     return paths
+
+
+def _concentration_along(
+    target: FloatArray, diff: FloatArray, a: FloatArray, n: int
+) -> FloatArray:
+    """``lambda(T + a (w - T))`` (k, m) for schedule values ``a`` (k, m)."""
+    if n < 2:
+        return np.ones(a.shape)
+    # |w(i)|^2 = |T|^2 + 2 a T.(w - T) + a^2 |w - T|^2.
+    square = np.einsum("kj,kj->k", target, target)[:, None]
+    square = square + a * (
+        2.0 * np.einsum("kj,kj->k", target, diff)[:, None]
+        + a * np.einsum("kj,kj->k", diff, diff)[:, None]
+    )
+    return np.asarray(
+        np.clip((square - 1.0 / n) / (1.0 - 1.0 / n), 0.0, 1.0), dtype=np.float64
+    )
 
 
 def _active_samples(
