@@ -10,24 +10,21 @@ section* is its nearest directrix sample on its own pass of the skill.
 
 from __future__ import annotations
 
-import threading
-
 import numpy as np
 import numpy.typing as npt
+
+from tlgc._scratch import BLOCK, scratch
+from tlgc.nearest_sections import local_sections
+
+__all__ = ["effective_points", "local_coordinates", "local_sections", "section_points"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
-# Half-width of the window of the nearest-section walk, the stride of its
-# anchors, and the sections tested on either side of a segment's local sections.
-_WALK = 8
-_STRIDE = 16
+# Sections tested on either side of a segment's local sections, and the sections
+# of every segment tested on a dense grid (the rest are listed).
 _BAND = 2
-# Sections of every segment tested on a dense grid (the rest are listed).
 _ROUNDS = 2 * _BAND + 3
-# Elements per block of the walk and of the dense grid: their arrays stay in
-# the cache, in buffers each thread keeps (:func:`_scratch`).
-_SCRATCH = 32768
 
 
 def effective_points(
@@ -101,151 +98,6 @@ def section_points(
     return out
 
 
-def local_sections(demos: FloatArray, directrix: FloatArray) -> IntArray:
-    """Return each sample's nearest directrix index on its own pass of the skill.
-
-    Every :data:`_STRIDE`-th sample (an anchor) starts at its time index; a
-    window of :data:`_WALK` sections on either side is searched and re-centred
-    (and widened) on its best index until that index is not on the window's
-    edge: a local minimum of the distance, reached by continuity from the time
-    alignment. The other samples then walk the same way from the index
-    interpolated between their anchors, which is usually a step or two away.
-
-    Parameters
-    ----------
-    demos : array, shape (n_demos, n_points, 3)
-    directrix : array, shape (n_points, 3)
-
-    Returns
-    -------
-    array of int, shape (n_demos, n_points)
-    """
-    n_demos, n_points, _ = demos.shape
-    columns = [np.ascontiguousarray(directrix[:, k]) for k in range(3)]
-    anchors = np.unique(np.r_[np.arange(0, n_points, _STRIDE), n_points - 1])
-    coarse = _walk(columns, demos[:, anchors].reshape(-1, 3), np.tile(anchors, n_demos))
-    coarse = coarse.reshape(n_demos, len(anchors))
-    samples = np.arange(n_points)
-    start = np.stack([np.interp(samples, anchors, row) for row in coarse])
-    fine = _walk(columns, demos.reshape(-1, 3), np.rint(start).astype(np.intp).ravel())
-    return fine.reshape(n_demos, n_points)
-
-
-def _walk(columns: list[FloatArray], x: FloatArray, centre: IntArray) -> IntArray:
-    """Walk each point of ``x`` (m, 3) from ``centre`` to a local nearest index.
-
-    Window entry ``j`` of a point is the directrix sample
-    ``clip(centre + j - half, 0, n - 1)``; the first minimum of the window wins.
-    A point whose minimum is on its window's edge walks on with a window twice
-    as wide about that edge, which holds the old window: only the new half is
-    evaluated, against the old minimum (an earlier entry wins a tie).
-    """
-    n_points = len(columns[0])
-    coords = [np.ascontiguousarray(x[:, k]) for k in range(3)]
-    centre = centre.copy()
-    index, low = _window_min(columns, coords, centre, -_WALK, _WALK)
-    best = np.clip(index, 0, n_points - 1)
-    side = best - centre
-    todo = np.flatnonzero((np.abs(side) == _WALK) & (side != 0))
-    centre = best
-    half = _WALK
-    while len(todo):
-        wider = min(2 * half, n_points)
-        at = centre[todo]
-        pts = [xk[todo] for xk in coords]
-        if wider == 2 * half:
-            new, value = np.empty_like(at), np.empty(len(at))
-            right = side[todo] > 0
-            for mask, first, last in ((right, 1, wider), (~right, -wider, -1)):
-                rows = np.flatnonzero(mask)
-                if len(rows):
-                    new[rows], value[rows] = _window_min(
-                        columns, [p[rows] for p in pts], at[rows], first, last
-                    )
-            old = low[todo]
-            take = np.where(right, value < old, value <= old)
-            best = np.where(take, np.clip(new, 0, n_points - 1), at)
-            low[todo] = np.where(take, value, old)
-        else:
-            new, low[todo] = _window_min(columns, pts, at, -wider, wider)
-            best = np.clip(new, 0, n_points - 1)
-        step = best - at
-        centre[todo] = best
-        side[todo] = step
-        todo = todo[(np.abs(step) == wider) & (step != 0)]
-        half = wider
-    return centre
-
-
-def _window_min(
-    columns: list[FloatArray],
-    coords: list[FloatArray],
-    at: IntArray,
-    first: int,
-    last: int,
-) -> tuple[IntArray, FloatArray]:
-    """First nearest entry ``at + j``, ``first <= j <= last``, and its distance^2.
-
-    The entry is not clipped; its distance is that of the clipped sample.
-    """
-    index = np.empty(len(at), dtype=np.intp)
-    low = np.empty(len(at))
-    rows = max(1, _SCRATCH // (last - first + 1))
-    for lo in range(0, len(at), rows):
-        part = slice(lo, lo + rows)
-        index[part], low[part] = _block_min(
-            columns, [xk[part] for xk in coords], at[part], first, last
-        )
-    return index, low
-
-
-def _block_min(
-    columns: list[FloatArray],
-    xs: list[FloatArray],
-    at: IntArray,
-    first: int,
-    last: int,
-) -> tuple[IntArray, FloatArray]:
-    # Candidates along axis 0 and points along axis 1, so that every numpy loop
-    # runs along the points; take(mode="clip") is the edge-padded window.
-    shape = (last - first + 1, len(at))
-    window, dist, term = _walk_buffers(shape)
-    np.add(at, np.arange(first, last + 1)[:, None], out=window)
-    columns[0].take(window, out=dist, mode="clip")
-    np.subtract(dist, xs[0], out=dist)
-    np.square(dist, out=dist)
-    for col, xk in zip(columns[1:], xs[1:], strict=True):
-        col.take(window, out=term, mode="clip")
-        np.subtract(term, xk, out=term)
-        np.square(term, out=term)
-        np.add(dist, term, out=dist)
-    low = np.minimum.reduce(dist, axis=0)
-    return at + first + _first_argmin(dist, low), low
-
-
-_LOCAL = threading.local()
-
-
-def _walk_buffers(shape: tuple[int, int]) -> tuple[IntArray, FloatArray, FloatArray]:
-    """Window, distance and term arrays of ``shape`` (see :func:`_scratch`)."""
-    ints, floats, _ = _scratch("walk", shape, 1, 2, 0)
-    return ints[0], floats[0], floats[1]
-
-
-def _first_argmin(dist: FloatArray, low: FloatArray) -> IntArray:
-    """``argmin(dist, axis=0)`` (the first minimum) of a (s, m) array.
-
-    ``low`` is its minimum along axis 0. A comparison and a maximum along axis
-    0 run along the long axis, where an argmin along axis 0 would not.
-    """
-    size = len(dist)
-    if size > 255:
-        return np.asarray(np.argmin(dist, axis=0), dtype=np.intp)
-    weight = np.arange(size, 0, -1, dtype=np.uint8)[:, None]
-    first = np.maximum.reduce((dist == low) * weight, axis=0)
-    return size - first.astype(np.intp)
-
-
 def _all_crossings(
     demos: FloatArray, directrix: FloatArray, t: FloatArray
 ) -> tuple[IntArray, IntArray, FloatArray]:
@@ -270,7 +122,7 @@ def _all_crossings(
     # The first _ROUNDS sections of every segment on a dense grid, block by
     # block; the rest (segments whose local sections are far apart) listed.
     parts = []
-    rows = max(1, _SCRATCH // _ROUNDS)
+    rows = max(1, BLOCK // _ROUNDS)
     for g0 in range(0, len(lo), rows):
         parts.append(_dense_crossings(x, cs, ts, seg_index, lo, hi, g0, rows))
     parts.append(_listed_crossings(x, cs, ts, seg_index, lo, hi))
@@ -342,7 +194,7 @@ def _dense_crossings(
     """
     seg = seg_index[g0 : g0 + rows]
     shape = (_ROUNDS, len(seg))
-    ints, floats, flags = _scratch("dense", shape, 1, 9, 3)
+    ints, floats, flags = scratch("dense", shape, 1, 9, 3)
     section = ints[0]
     np.add(lo[g0 : g0 + rows], np.arange(_ROUNDS)[:, None], out=section)
     c, v, (f0, f1, term) = floats[:3], floats[3:6], floats[6:]
@@ -371,29 +223,6 @@ def _dense_crossings(
     # Transposed: the hits in (segment, section) order.
     col, row = np.nonzero(hit.T)
     return seg[col], section[row, col], f0[row, col], f1[row, col]
-
-
-def _scratch(
-    name: str, shape: tuple[int, int], n_int: int, n_float: int, n_bool: int
-) -> tuple[IntArray, FloatArray, npt.NDArray[np.bool_]]:
-    """Int, float and bool arrays (count, *shape), views into this thread's buffers.
-
-    Kept between calls under ``name``: fresh arrays of a block's size would
-    fault their pages in on every call. The views are valid until the next
-    call with the same name.
-    """
-    size = shape[0] * shape[1]
-    store: dict[str, tuple[np.ndarray, ...]] = getattr(_LOCAL, "scratch", None) or {}
-    _LOCAL.scratch = store
-    have = store.get(name)
-    if have is None or have[1].shape[1] < size:
-        room = max(size, _SCRATCH)
-        have = store[name] = (
-            np.empty((n_int, room), dtype=np.intp),
-            np.empty((n_float, room)),
-            np.empty((n_bool, room), dtype=bool),
-        )
-    return tuple(a[:, :size].reshape(-1, *shape) for a in have)  # type: ignore[return-value]
 
 
 def _listed_crossings(
