@@ -153,7 +153,7 @@ def as_demos(demos: Any, name: str = "demos") -> list[FloatArray]:
                 f"{name}[{i}] must have at least {MIN_DEMO_POINTS} points, "
                 f"got {arr.shape[0]}"
             )
-        if not np.any(np.abs(arr - arr[0]).max(axis=0) > 0.0):
+        if not (arr != arr[0]).any():
             raise InvalidInput(
                 f"{name}[{i}] does not move: all its {arr.shape[0]} points are equal"
             )
