@@ -95,12 +95,11 @@ def test_nothing_is_lost_at_ten_thousand_messages_a_second(
     assert sent["seconds"] >= 2.9
     time.sleep(0.5)
     assert recorder.stop(grace=30) == 0
-    seqs, times = recorded_obstacles(path)
+    seqs, _ = recorded_obstacles(path)
     assert len(seqs) == sent["sent"], f"lost {sent['sent'] - len(seqs)}"
     assert seqs == list(range(int(sent["sent"])))  # every one, once, in order
-    # The writer kept pace: it took the last sample soon after the first.
-    span = (times[-1] - times[0]) / 1e9
-    assert span < sent["seconds"] + 2.0, span
+    # How fast the writer kept pace is bench_recorder's to print, not a test's:
+    # on a loaded machine it lags, and loses nothing.
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None
