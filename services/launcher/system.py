@@ -1,10 +1,11 @@
 """``tlgc up``: the router and every service as separate processes on this machine.
 
 :class:`System` starts them (``python -m services.<name>``), waits for their
-liveliness tokens, and stops them: services first (SIGTERM, then SIGKILL after a
-grace period), the router last. The children run in their own process group,
-so a Ctrl-C in the terminal reaches only ``tlgc up``, which stops them in
-order; on Linux they also get SIGTERM if ``tlgc up`` itself dies.
+liveliness tokens, and stops them: the services first, all at once (SIGTERM, then
+SIGKILL after a grace period), the recorder next and the router last. The
+children run in their own process group, so a Ctrl-C in the terminal reaches
+only ``tlgc up``, which stops them in order; on Linux they also get SIGTERM if
+``tlgc up`` itself dies.
 """
 
 from __future__ import annotations
@@ -225,23 +226,17 @@ class System:
         ]
 
     def stop(self, grace_s: float = STOP_GRACE_S) -> None:
-        """Stop the services, then the router: SIGTERM, SIGKILL after ``grace_s``."""
-        for child in reversed(self.children):
-            proc = child.process
-            if proc is None or proc.poll() is not None:
-                continue
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(grace_s)
-            except subprocess.TimeoutExpired:
-                log.warning(
-                    "%s (pid %d) did not stop in %g s; killing it",
-                    child.service,
-                    proc.pid,
-                    grace_s,
-                )
-                proc.kill()
-                proc.wait()
+        """Stop the services, then the recorder, then the router.
+
+        Each batch gets SIGTERM at once and shares one deadline of ``grace_s``,
+        after which what still runs gets SIGKILL; the recorder thus sees the
+        others leave, and every one of them still has its router while it stops.
+        """
+        router, rest = self.children[:1], self.children[1:]
+        recorder = [c for c in rest if c.service == "recorder"]
+        late = [c for c in rest if c not in recorder]
+        for batch in (late, recorder, router):
+            _stop_together(batch, grace_s)
 
     def __enter__(self) -> System:
         self.start()
@@ -249,6 +244,30 @@ class System:
 
     def __exit__(self, *_: object) -> None:
         self.stop()
+
+
+def _stop_together(children: Sequence[Child], grace_s: float) -> None:
+    """SIGTERM the running ``children`` at once; SIGKILL those left at ``grace_s``."""
+    running = [
+        (c, c.process)
+        for c in children
+        if c.process is not None and c.process.poll() is None
+    ]
+    for _, proc in running:
+        proc.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for child, proc in running:
+        try:
+            proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            log.warning(
+                "%s (pid %d) did not stop in %g s; killing it",
+                child.service,
+                proc.pid,
+                grace_s,
+            )
+            proc.kill()
+            proc.wait()
 
 
 def describe(statuses: dict[str, ServiceStatus], system: System) -> str:

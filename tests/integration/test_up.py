@@ -86,8 +86,8 @@ def test_up_reports_every_process_and_stops_them_on_a_signal(
     assert f"store {cluster.tmp_path / 'skills.sqlite3'}" in text
     assert "scenario reach" in text
     up.proc.send_signal(sig)
-    # The launcher stops its children one by one, each within its 10 s grace: on
-    # a loaded machine that can take longer than 30 s in all (not a timing test).
+    # The launcher stops its services together, then the recorder and the
+    # router, each batch within a 10 s grace (a loose bound, not a timing test).
     assert up.proc.wait(90) == 0
     for name, pid in up.pids.items():
         assert not pid_alive(pid), f"{name} (pid {pid}) still runs"
