@@ -18,12 +18,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 import tlgc
 from schemas.skills import ModelReply
 from schemas.world import ObstacleSet
 from services.recordings.reader import decoded_messages
+from services.recordings.recover import scan_records
 from services.recordings.summary import summarize
 
 if TYPE_CHECKING:
@@ -144,8 +146,22 @@ def test_after_kill_9_the_complete_chunks_are_recovered(
     cluster.router()
     path = tmp_path / "killed.mcap"
     recorder = start_recorder(cluster, path, TLGC_FLUSH_INTERVAL_S="0.25")
-    load = publish(cluster, rate=2_000, seconds=3.0)
-    time.sleep(2.0)
+    load = publish(cluster, rate=2_000, seconds=6.0)
+    # Kill once the file on disk holds complete chunks of at least 500 messages
+    # (how soon depends on the machine's load, not on a fixed sleep).
+    on_disk = 0
+
+    def written() -> bool:
+        nonlocal on_disk
+        try:
+            scan = scan_records(path)
+        except (FileNotFoundError, McapError):  # not yet created, or no magic yet
+            return False
+        ids = {i for i, c in scan.channels.items() if c.topic == OBSTACLES}
+        on_disk = sum(m.channel_id in ids for m in scan.messages)
+        return on_disk >= 500
+
+    cluster.wait_until(written, timeout=30)
     recorder.kill9()
     sent_by(load)
     with path.open("rb") as f, pytest.raises(Exception):  # noqa: B017, PT011
@@ -159,8 +175,9 @@ def test_after_kill_9_the_complete_chunks_are_recovered(
     assert "recovered" in fixed.stdout
     assert "finished" in fixed.stdout
     seqs, _ = recorded_obstacles(out)
-    # Up to about a flush interval and a chunk are lost, never a message in between.
-    assert len(seqs) >= 500
+    # What was complete on disk before the kill is all there; only the tail
+    # after the last complete chunk is lost, never a message in between.
+    assert len(seqs) >= on_disk >= 500
     assert seqs == list(range(len(seqs)))
     summary = summarize(out)
     assert summary.finished
