@@ -32,7 +32,7 @@ from schemas.vocabulary import ROBOT_MODELS
 from services.common.transport import request, subscribe
 from services.showcases.story_setup import StoryFailed
 from sim_robot import workspace
-from sim_robot.path_smoothing import path_distances
+from sim_robot.path_smoothing import orientation_errors, path_distances
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -67,11 +67,7 @@ def _executed_orientation_errors(
         raise StoryFailed("no robot state was published during the pour")
     where = np.array([s.ee_position for s in seen])
     turns = np.array([s.ee_orientation.xyzw for s in seen])
-    # The nearest reproduced point to each executed position, as path_distances.
-    nearest = np.argmin(np.linalg.norm(where[:, None] - path[None], axis=2), axis=1)
-    return np.asarray(
-        tlgc.quaternions.angle_between(planned[nearest], turns), dtype=np.float64
-    )
+    return orientation_errors(path, planned, where, turns)
 
 
 def pour_on_both_arms(session: Any, say: Callable[[str], None]) -> None:
