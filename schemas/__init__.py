@@ -30,7 +30,12 @@ if TYPE_CHECKING:
         to_wire,
     )
     from schemas.orientation import Quaternion
-    from schemas.refinement import CorrectedDemo, CorrectionPair, Refinement
+    from schemas.refinement import (
+        CorrectedDemo,
+        CorrectionPair,
+        Refinement,
+        RefineTarget,
+    )
     from schemas.reproduction import Generalization, ReproduceReply, ReproduceRequest
     from schemas.robot import (
         CancelReply,
@@ -40,7 +45,6 @@ if TYPE_CHECKING:
         ExecuteResult,
         ForceBump,
         JointTrajectory,
-        RefineTarget,
         RobotState,
         TeachRequest,
         TeachResult,
@@ -89,14 +93,18 @@ _HOMES: Final[dict[str, tuple[str, ...]]] = {
         "ExecuteResult",
         "ForceBump",
         "JointTrajectory",
-        "RefineTarget",
         "RobotState",
         "TeachRequest",
         "TeachResult",
         "Tracking",
     ),
     "schemas.orientation": ("Quaternion",),
-    "schemas.refinement": ("CorrectedDemo", "CorrectionPair", "Refinement"),
+    "schemas.refinement": (
+        "CorrectedDemo",
+        "CorrectionPair",
+        "RefineTarget",
+        "Refinement",
+    ),
     "schemas.reproduction": ("Generalization", "ReproduceReply", "ReproduceRequest"),
     "schemas.skills": (
         "CylinderGeometry",

@@ -1,5 +1,8 @@
 """Messages that refine a skill: a corrected demonstration or a correction pair.
 
+A driver that executes a reproduction with a :class:`RefineTarget` sends what
+the robot did as a :class:`CorrectionPair` to the learner.
+
 A refinement makes a new revision of a skill (paper §6): a corrected
 demonstration re-encodes it, an original/corrected pair is kept beside the
 unchanged model as a constraint on its reproductions. Points are rows in [m],
@@ -16,7 +19,7 @@ from typing import Annotated, Literal, TypeAlias
 from pydantic import Field, model_validator
 
 from schemas.base import Message, Model, Points
-from schemas.fields import RequestId, Revision, SkillName
+from schemas.fields import RequestId, Revision, SkillName, Times
 from schemas.orientation import Quaternions
 
 __all__ = [
@@ -24,6 +27,7 @@ __all__ = [
     "CorrectedDemo",
     "Correction",
     "CorrectionPair",
+    "RefineTarget",
     "Refinement",
 ]
 
@@ -100,6 +104,58 @@ class CorrectionPair(Model):
     def has_orientation(self) -> bool:
         """The pair carries orientations (a correction of a posed skill)."""
         return self.original_orientations is not None
+
+
+class RefineTarget(Model):
+    """Send what the robot did, as a correction of this reproduction, to the learner.
+
+    Attributes
+    ----------
+    skill : str
+    base_revision : int, optional
+        The revision that was reproduced; the learner refuses the correction if
+        the skill has moved on.
+    original : Array, float (K, 3), [m]
+        The reproduction that was played back.
+    original_orientations : Array, float (K, 4), optional
+        Its orientations (a skill with orientation), unit quaternions
+        ``(x, y, z, w)``; the result then carries the corrected ones.
+    path_times : Array, float (K,), [s]
+        When the trajectory passes each point of ``original``; the corrected
+        path is the end effector at these times.
+    threshold : float, optional
+        Passed on to the correction pair (:attr:`CorrectionPair.threshold`), [m].
+    angle_threshold : float, optional
+        Passed on to the correction pair
+        (:attr:`CorrectionPair.angle_threshold`), [rad].
+    label : str
+    """
+
+    skill: SkillName
+    base_revision: Annotated[int, Field(ge=1)] | None = None
+    original: Points
+    original_orientations: Quaternions | None = None
+    path_times: Times
+    threshold: Annotated[float, Field(ge=0)] | None = None
+    angle_threshold: Annotated[float, Field(ge=0)] | None = None
+    label: Annotated[str, Field(max_length=256)] = ""
+
+    @model_validator(mode="after")
+    def _check_lengths(self) -> RefineTarget:
+        turns = self.original_orientations
+        if turns is not None and turns.shape[0] != self.original.shape[0]:
+            raise ValueError(
+                f"original has {self.original.shape[0]} points but "
+                f"original_orientations {turns.shape[0]} quaternions"
+            )
+        if self.original.shape[0] != self.path_times.shape[0]:
+            raise ValueError(
+                f"original has {self.original.shape[0]} points but path_times "
+                f"{self.path_times.shape[0]} times"
+            )
+        if self.original.shape[0] < 2:
+            raise ValueError("original needs at least 2 points")
+        return self
 
 
 class CorrectedDemo(Model):

@@ -39,6 +39,7 @@ from schemas.fields import (
     Times,
 )
 from schemas.orientation import Quaternion, Quaternions
+from schemas.refinement import RefineTarget
 from schemas.result_codes import ErrorCode, ErrorCoded, ResultCode
 
 MAX_JOINTS = 32
@@ -164,54 +165,6 @@ class ForceBump(Model):
     direction: Annotated[Point3, AfterValidator(_nonzero)]
     center: NonNegative
     width: Positive
-
-
-class RefineTarget(Model):
-    """Send what the robot did, as a correction of this reproduction, to the learner.
-
-    Attributes
-    ----------
-    skill : str
-    base_revision : int, optional
-        The revision that was reproduced; the learner refuses the correction if
-        the skill has moved on.
-    original : Array, float (K, 3), [m]
-        The reproduction that was played back.
-    original_orientations : Array, float (K, 4), optional
-        Its orientations (a skill with orientation), unit quaternions
-        ``(x, y, z, w)``; the result then carries the corrected ones.
-    path_times : Array, float (K,), [s]
-        When the trajectory passes each point of ``original``; the corrected
-        path is the end effector at these times.
-    threshold : float, optional
-        Passed on to the correction pair, [m].
-    label : str
-    """
-
-    skill: SkillName
-    base_revision: Annotated[int, Field(ge=1)] | None = None
-    original: Points
-    original_orientations: Quaternions | None = None
-    path_times: Times
-    threshold: NonNegative | None = None
-    label: Annotated[str, Field(max_length=256)] = ""
-
-    @model_validator(mode="after")
-    def _check_lengths(self) -> RefineTarget:
-        turns = self.original_orientations
-        if turns is not None and turns.shape[0] != self.original.shape[0]:
-            raise ValueError(
-                f"original has {self.original.shape[0]} points but "
-                f"original_orientations {turns.shape[0]} quaternions"
-            )
-        if self.original.shape[0] != self.path_times.shape[0]:
-            raise ValueError(
-                f"original has {self.original.shape[0]} points but path_times "
-                f"{self.path_times.shape[0]} times"
-            )
-        if self.original.shape[0] < 2:
-            raise ValueError("original needs at least 2 points")
-        return self
 
 
 class ExecuteRequest(Message):

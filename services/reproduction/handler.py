@@ -19,8 +19,9 @@ import numpy as np
 import numpy.typing as npt
 
 import tlgc
+from schemas.refinement import RefineTarget
 from schemas.reproduction import ReproduceReply, ReproduceRequest
-from schemas.robot import ExecuteRequest, ExecuteResult, RefineTarget, RobotState
+from schemas.robot import ExecuteRequest, ExecuteResult, RobotState
 from schemas.skills import ModelReply, ModelRequest, ModelUpdate
 from schemas.world import LandmarkSet, ObstacleSet
 from services.common import convert as _convert

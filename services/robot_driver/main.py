@@ -20,13 +20,12 @@ from pydantic import Field
 import sim_robot
 from schemas import topics
 from schemas.base import Array
-from schemas.refinement import CorrectedDemo, CorrectionPair, Refinement
+from schemas.refinement import CorrectedDemo, CorrectionPair, Refinement, RefineTarget
 from schemas.robot import (
     CancelReply,
     CancelRequest,
     ExecuteRequest,
     ExecuteResult,
-    RefineTarget,
     RobotState,
     TeachRequest,
     TeachResult,
@@ -220,6 +219,7 @@ class DriverService:
             original_orientations=target.original_orientations if posed else None,
             corrected_orientations=turned if posed else None,
             threshold=target.threshold,
+            angle_threshold=target.angle_threshold,
             label=target.label or f"kinesthetic correction on {self.arm.robot.name}",
         )
         refinement = Refinement(

@@ -15,10 +15,10 @@ import numpy.typing as npt
 
 import sim_robot
 from schemas.base import Array
+from schemas.refinement import RefineTarget
 from schemas.robot import (
     ExecuteRequest,
     ExecuteResult,
-    RefineTarget,
     TeachRequest,
     Tracking,
 )

@@ -9,6 +9,7 @@ from pydantic import ValidationError
 from schemas import topics
 from schemas.base import Array, Message, from_json, from_wire, to_json, to_wire
 from schemas.orientation import Quaternion
+from schemas.refinement import RefineTarget
 from schemas.registry import MESSAGES, routes_for_key
 from schemas.reproduction import Generalization, ReproduceReply, ReproduceRequest
 from schemas.result_codes import ERROR_CODES, RESULT_CODES
@@ -20,7 +21,6 @@ from schemas.robot import (
     ExecuteResult,
     ForceBump,
     JointTrajectory,
-    RefineTarget,
     RobotState,
     TeachRequest,
     TeachResult,

@@ -17,13 +17,13 @@ from scipy.spatial.transform import Rotation
 
 import sim_robot
 from schemas.base import Array, WireError, from_json
+from schemas.refinement import RefineTarget
 from schemas.robot import (
     CancelRequest,
     Compliance,
     ExecuteRequest,
     ForceBump,
     JointTrajectory,
-    RefineTarget,
     RobotState,
     TeachRequest,
 )

@@ -23,13 +23,12 @@ import sim_robot
 import tlgc
 from schemas import topics
 from schemas.base import Array
-from schemas.refinement import CorrectionPair, Refinement
+from schemas.refinement import CorrectionPair, Refinement, RefineTarget
 from schemas.robot import (
     Compliance,
     ExecuteRequest,
     ForceBump,
     JointTrajectory,
-    RefineTarget,
     RobotState,
     TeachRequest,
     TeachResult,
@@ -136,6 +135,8 @@ def _push(robot: sim_robot.Robot, arm: Arm) -> tuple[ExecuteRequest, Rotation]:
             original=Array.from_numpy(x_ref),
             original_orientations=Array.from_numpy(reference.as_quat()),
             path_times=Array.from_numpy(tr.times),
+            threshold=1e-3,
+            angle_threshold=0.01,
         ),
     )
     return req, reference
@@ -227,6 +228,8 @@ def test_the_driver_sends_the_correction_with_its_orientations(
     assert pair.original_orientations == req.refine.original_orientations
     assert pair.corrected_orientations == result.corrected_orientations
     assert pair.has_orientation is posed
+    # The target's thresholds are the pair's.
+    assert (pair.threshold, pair.angle_threshold) == (1e-3, 0.01)
 
 
 def test_a_refine_target_refuses_orientations_that_do_not_fit_its_path() -> None:
@@ -240,6 +243,8 @@ def test_a_refine_target_refuses_orientations_that_do_not_fit_its_path() -> None
             original_orientations=Array.from_numpy(turns),
             path_times=times,
         )
+    with pytest.raises(ValidationError, match="angle_threshold"):
+        RefineTarget(skill="s", original=path, path_times=times, angle_threshold=-1.0)
     with pytest.raises(ValidationError, match="norm 1"):
         RefineTarget(
             skill="s",
