@@ -51,7 +51,8 @@ import numpy.typing as npt
 from scipy.linalg import solveh_banded
 
 from tlgc import _checks, frames
-from tlgc._tps import ThinPlateSpline, map_sections, thin_plate_spline
+from tlgc._tps import ThinPlateSpline, thin_plate_spline
+from tlgc._tps_sections import map_sections
 from tlgc.cross_sections import CrossSections
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput

@@ -13,7 +13,6 @@ Newton steps on the piece's cubic reach round-off. ``rho(theta) = d . y(s)``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 from typing import ClassVar
 
@@ -90,11 +89,11 @@ def _knot_block(
     return table, start
 
 
-@dataclass(frozen=True)
 class SplineSections:
     """Closed cubic-spline sections, star-shaped about the directrix.
 
-    See the module notes for the pieces and the knot table.
+    See the module notes for the pieces and the knot table. Frozen: the
+    attributes cannot be rebound and their arrays are read-only.
 
     Attributes
     ----------
@@ -106,7 +105,9 @@ class SplineSections:
         Pieces (= vertices) of each loop, at least 3.
     knot_angles : array, shape (n_sections, m_max * KNOTS_PER_PIECE + 1)
         Polar angle of each knot relative to the first break point, increasing
-        from 0 to 2 pi, padded with 2 pi.
+        from 0 to 2 pi, padded with 2 pi. Sections made by :meth:`transformed`
+        build it on first use (a generalization that is not reproduced from
+        never needs it).
     start_angle : array, shape (n_sections,)
         Polar angle of the first break point, [rad].
     """
@@ -115,18 +116,79 @@ class SplineSections:
     breaks: FloatArray
     coefs: FloatArray
     n_pieces: IntArray
-    knot_angles: FloatArray
     start_angle: FloatArray
+    _pending: tuple[FloatArray | None, IntArray] | None
 
-    def __post_init__(self) -> None:
-        for arr in (
-            self.breaks,
-            self.coefs,
-            self.n_pieces,
-            self.knot_angles,
-            self.start_angle,
-        ):
+    def __init__(
+        self,
+        breaks: FloatArray,
+        coefs: FloatArray,
+        n_pieces: IntArray,
+        knot_angles: FloatArray,
+        start_angle: FloatArray,
+    ) -> None:
+        self._set(breaks, coefs, n_pieces, start_angle)
+        knot_angles.setflags(write=False)
+        self.__dict__["knot_angles"] = knot_angles
+
+    def _set(
+        self,
+        breaks: FloatArray,
+        coefs: FloatArray,
+        n_pieces: IntArray,
+        start_angle: FloatArray,
+        pending: tuple[FloatArray | None, IntArray] | None = None,
+    ) -> None:
+        for arr in (breaks, coefs, n_pieces, start_angle):
             arr.setflags(write=False)
+        self.__dict__.update(
+            breaks=breaks,
+            coefs=coefs,
+            n_pieces=n_pieces,
+            start_angle=start_angle,
+            _pending=pending,
+        )
+
+    @classmethod
+    def _table_pending(
+        cls,
+        breaks: FloatArray,
+        coefs: FloatArray,
+        n_pieces: IntArray,
+        start_angle: FloatArray,
+        pending: tuple[FloatArray | None, IntArray],
+    ) -> SplineSections:
+        """Sections whose knot table is built on first use.
+
+        ``pending`` is ``(table, rows)``: the table is ``table`` with ``rows``
+        rebuilt from the pieces (``table`` is ``None`` when every row is).
+        """
+        out = cls.__new__(cls)
+        out._set(breaks, coefs, n_pieces, start_angle, pending)
+        return out
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"SplineSections is frozen: cannot assign {name!r}")
+
+    def __repr__(self) -> str:
+        return (
+            f"SplineSections(n_sections={self.n_sections}, m_max={self.coefs.shape[1]})"
+        )
+
+    @cached_property
+    def knot_angles(self) -> FloatArray:
+        """The knot table (see the class notes), built on first use if pending."""
+        assert self._pending is not None  # else the table was given
+        base, rows = self._pending
+        if base is None:
+            table = _knot_table(self.breaks, self.coefs, self.n_pieces)[0]
+        else:
+            table = base.copy()
+            table[rows] = _knot_table(
+                self.breaks[rows], self.coefs[rows], self.n_pieces[rows]
+            )[0]
+        table.setflags(write=False)
+        return table
 
     @classmethod
     def from_loops(cls, vertices: FloatArray, counts: IntArray) -> SplineSections:
@@ -143,18 +205,23 @@ class SplineSections:
         table, start = _knot_table(breaks, coefs, counts)
         return cls(breaks, coefs, counts.astype(np.intp), table, start)
 
-    def transformed(self, linear: FloatArray) -> SplineSections:
+    def transformed(
+        self, linear: FloatArray, factor: FloatArray | None = None
+    ) -> SplineSections:
         """Return the image of each loop under its own linear map, exactly.
 
         The pieces are mapped coefficient by coefficient (same breaks). A knot
         keeps its parameter, so under a rotation and a scale (a similarity, the
         common case) the knot table stays as it is and the start angle turns;
-        under any other map the table is rebuilt from the mapped knots.
+        under any other map the table is that of the mapped knots, built on
+        first use.
 
         Parameters
         ----------
         linear : array, shape (n_sections, 2, 2)
             Map ``A_i`` of section ``i``'s (n, b) plane, ``det A_i > 0``.
+        factor : array, shape (n_sections,), optional
+            Then scaled by ``factor`` as :meth:`scaled` does (the same pieces).
 
         Returns
         -------
@@ -177,15 +244,23 @@ class SplineSections:
         start -= np.pi
         size = np.abs(linear).sum(axis=(1, 2))
         skew = np.flatnonzero(np.abs(a - d) + np.abs(b + c) > _SIMILAR * size)
-        table = self.knot_angles
-        if len(skew) == self.n_sections:
-            table, start = _knot_table(self.breaks, coefs, self.n_pieces)
-        elif len(skew):
-            table = table.copy()
-            table[skew], start[skew] = _knot_table(
-                self.breaks[skew], coefs[skew], self.n_pieces[skew]
+        if factor is not None:
+            coefs *= factor[:, None, None, None]
+        if len(skew) == 0:
+            return SplineSections(
+                self.breaks, coefs, self.n_pieces, self.knot_angles, start
             )
-        return SplineSections(self.breaks, coefs, self.n_pieces, table, start)
+        # The table's start angle: the first break point's (as the table's).
+        base: FloatArray | None = None
+        if len(skew) == self.n_sections:
+            start = np.arctan2(coefs[:, 0, 0, 1], coefs[:, 0, 0, 0])
+        else:
+            base = self.knot_angles
+            first = coefs[skew, 0, 0]
+            start[skew] = np.arctan2(first[:, 1], first[:, 0])
+        return SplineSections._table_pending(
+            self.breaks, coefs, self.n_pieces, start, (base, skew)
+        )
 
     @property
     def n_sections(self) -> int:
@@ -266,12 +341,13 @@ class SplineSections:
         """Return the sections scaled by ``factor`` (n_sections,) about the origins."""
         # Scaling y(s) by f keeps the parameters and the angles (the read-only
         # arrays are shared); every coefficient scales by f.
+        coefs = self.coefs * factor[:, None, None, None]
+        if self._pending is not None and "knot_angles" not in self.__dict__:
+            return SplineSections._table_pending(
+                self.breaks, coefs, self.n_pieces, self.start_angle, self._pending
+            )
         return SplineSections(
-            self.breaks,
-            self.coefs * factor[:, None, None, None],
-            self.n_pieces,
-            self.knot_angles,
-            self.start_angle,
+            self.breaks, coefs, self.n_pieces, self.knot_angles, self.start_angle
         )
 
     def to_arrays(self) -> dict[str, np.ndarray]:
