@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from tlgc._scratch import BLOCK, scratch
 
@@ -20,6 +21,12 @@ IntArray = npt.NDArray[np.intp]
 # Half-width of the walk's window, and the stride of its anchors.
 _WALK = 8
 _STRIDE = 16
+# Half-width of the fine walk's first window; the certificate's margin below 1,
+# and its limits on a point's distance and the chords' spread (see _certificate).
+_INNER = 2
+_CERTAIN = 1e-3
+_FAR = 1e5
+_SPREAD = 100.0
 
 
 def local_sections(demos: FloatArray, directrix: FloatArray) -> IntArray:
@@ -30,7 +37,8 @@ def local_sections(demos: FloatArray, directrix: FloatArray) -> IntArray:
     (and widened) on its best index until that index is not on the window's
     edge: a local minimum of the distance, reached by continuity from the time
     alignment. The other samples then walk the same way from the index
-    interpolated between their anchors, which is usually a step or two away.
+    interpolated between their anchors, which is usually a step or two away
+    (:func:`_fine_walk` finds the same index with fewer distances).
 
     Parameters
     ----------
@@ -48,7 +56,9 @@ def local_sections(demos: FloatArray, directrix: FloatArray) -> IntArray:
     coarse = coarse.reshape(n_demos, len(anchors))
     samples = np.arange(n_points)
     start = np.stack([np.interp(samples, anchors, row) for row in coarse])
-    fine = _walk(columns, demos.reshape(-1, 3), np.rint(start).astype(np.intp).ravel())
+    fine = _fine_walk(
+        columns, demos.reshape(-1, 3), np.rint(start).astype(np.intp).ravel()
+    )
     return fine.reshape(n_demos, n_points)
 
 
@@ -58,13 +68,30 @@ def _walk(columns: list[FloatArray], x: FloatArray, centre: IntArray) -> IntArra
     Window entry ``j`` of a point is the directrix sample
     ``clip(centre + j - half, 0, n - 1)``; the first minimum of the window wins.
     A point whose minimum is on its window's edge walks on with a window twice
+    as wide about that edge (:func:`_walk_on`).
+    """
+    coords = [np.ascontiguousarray(x[:, k]) for k in range(3)]
+    index, low = _window_min(columns, coords, centre, -_WALK, _WALK)
+    return _walk_on(columns, coords, centre, index, low)
+
+
+def _walk_on(
+    columns: list[FloatArray],
+    coords: list[FloatArray],
+    centre: IntArray,
+    index: IntArray,
+    low: FloatArray,
+) -> IntArray:
+    """Go on walking from the first window's first minimum (entry, distance^2).
+
+    ``low`` is overwritten.
+
+    A point whose minimum is on its window's edge walks on with a window twice
     as wide about that edge, which holds the old window: only the new half is
-    evaluated, against the old minimum (an earlier entry wins a tie).
+    evaluated, against the old minimum (an earlier entry wins a tie). The new
+    halves of points walking either way are one block of windows.
     """
     n_points = len(columns[0])
-    coords = [np.ascontiguousarray(x[:, k]) for k in range(3)]
-    centre = centre.copy()
-    index, low = _window_min(columns, coords, centre, -_WALK, _WALK)
     best = np.clip(index, 0, n_points - 1)
     side = best - centre
     todo = np.flatnonzero((np.abs(side) == _WALK) & (side != 0))
@@ -75,14 +102,11 @@ def _walk(columns: list[FloatArray], x: FloatArray, centre: IntArray) -> IntArra
         at = centre[todo]
         pts = [xk[todo] for xk in coords]
         if wider == 2 * half:
-            new, value = np.empty_like(at), np.empty(len(at))
             right = side[todo] > 0
-            for mask, first, last in ((right, 1, wider), (~right, -wider, -1)):
-                rows = np.flatnonzero(mask)
-                if len(rows):
-                    new[rows], value[rows] = _window_min(
-                        columns, [p[rows] for p in pts], at[rows], first, last
-                    )
+            # Entries at + 1 .. at + wider to the right, at - wider .. at - 1 to
+            # the left.
+            first = np.where(right, at + 1, at - wider)
+            new, value = _window_min(columns, pts, first, 0, wider - 1)
             old = low[todo]
             take = np.where(right, value < old, value <= old)
             best = np.where(take, np.clip(new, 0, n_points - 1), at)
@@ -96,6 +120,122 @@ def _walk(columns: list[FloatArray], x: FloatArray, centre: IntArray) -> IntArra
         todo = todo[(np.abs(step) == wider) & (step != 0)]
         half = wider
     return centre
+
+
+def _fine_walk(columns: list[FloatArray], x: FloatArray, start: IntArray) -> IntArray:
+    """:func:`_walk` from starts near the answer, with fewer distances.
+
+    The :data:`_INNER` entries on either side of the start are evaluated first.
+    Where their first minimum is not on their edge and :func:`_certificate`
+    shows every other entry of the walk's first window strictly farther, that
+    minimum is the walk's answer (the walk would stop there). The other points
+    get the rest of their first window and walk on as :func:`_walk` does.
+    """
+    n_points = len(columns[0])
+    coords = [np.ascontiguousarray(x[:, k]) for k in range(3)]
+    index, low = _window_min(columns, coords, start, -_INNER, _INNER)
+    inner = np.abs(index - start) < _INNER
+    # No clipped entry in the first window.
+    inner &= (start >= _WALK) & (start < n_points - _WALK)
+    at = np.where(inner, index, _WALK)
+    k1, k2, tangent = _certificate(columns)
+    along = (coords[0] - columns[0][at]) * tangent[0][at]
+    along += (coords[1] - columns[1][at]) * tangent[1][at]
+    along += (coords[2] - columns[2][at]) * tangent[2][at]
+    with np.errstate(invalid="ignore"):  # not a number: no proof
+        bound = np.abs(along) * k1[at] + np.sqrt(low) * k2[at]
+    done = inner & (bound < 1.0 - _CERTAIN)
+    out = np.where(done, index, start)
+    rest = np.flatnonzero(~done)
+    if len(rest):
+        pts = [xk[rest] for xk in coords]
+        centre = start[rest]
+        index, low = index[rest], low[rest]
+        # The left and right parts of the first window in one block, then the
+        # first minimum of left part, inner part, right part, in that order.
+        m = len(rest)
+        both, both_low = _window_min(
+            columns,
+            [np.concatenate((p, p)) for p in pts],
+            np.concatenate((centre - _WALK, centre + _INNER + 1)),
+            0,
+            _WALK - _INNER - 1,
+        )
+        left, right = both[:m], both[m:]
+        left_low, right_low = both_low[:m], both_low[m:]
+        take = left_low <= low
+        index = np.where(take, left, index)
+        low = np.where(take, left_low, low)
+        take = right_low < low
+        index = np.where(take, right, index)
+        low = np.where(take, right_low, low)
+        out[rest] = _walk_on(columns, pts, centre, index, low)
+    return out
+
+
+def _certificate(
+    columns: list[FloatArray],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per-sample factors that prove a directrix sample locally nearest.
+
+    For sample ``i``, a point ``x`` at ``r = |x - c_i|`` with ``a = (x - c_i) .
+    t_i`` is strictly nearer ``c_i`` than every ``c_j``, ``2 <= |j - i| <=
+    _WALK + 1``, if ``|a| k1_i + r k2_i < 1``; ``t_i`` is the sum of the unit
+    chords at ``i`` (the bisector, not normalised: ``k1`` divides by its
+    length).
+
+    With ``Delta = c_j - c_i`` (``|j - i| = o``), ``|x - c_j|^2 - r^2 =
+    |Delta|^2 - 2 (x - c_i) . Delta`` and ``(x - c_i) . Delta <= |a| |Delta| +
+    r |Delta_perp|`` (``perp`` to the unit bisector). Over the window, with the
+    shortest and longest chords ``L_min``, ``L_max`` and the largest turn
+    ``phi`` between chords, every chord is within ``(o + 1/2) phi`` of the
+    bisector, so ``|Delta| >= o L_min cos(9 phi)`` and ``|Delta_perp| <= L_max
+    phi o^2 / 2``: ``k1 = 1 / (L_min cos)``, ``k2 = L_max phi / (L_min cos)^2``.
+    A turn is at most ``1.001`` times the gap between its unit chords (for gaps
+    up to 0.1), and ``cos(9 phi) >= 1 - 40.5 phi^2``. A bound of ``1 -
+    _CERTAIN`` leaves a gap of ``_CERTAIN L_min^2`` at least, far above the
+    distances' round-off: ``k2`` is at least ``k1 / _FAR`` (so ``r < _FAR
+    L_min``), the chords' lengths are within a factor :data:`_SPREAD`, else the
+    factors are not a number.
+
+    Returns
+    -------
+    k1, k2 : array, shape (n_points,)
+    tangent : array, shape (3, n_points)
+        The bisectors, coordinates along axis 0 (0 at the ends, whose factors
+        are not a number).
+    """
+    n_points = len(columns[0])
+    tangent = np.zeros((3, n_points))
+    if n_points < 2 * _WALK + 3:
+        return np.full(n_points, np.nan), np.full(n_points, np.nan), tangent
+    # Coordinates along axis 0: each step is one numpy call for all three.
+    chord = np.diff(np.stack(columns), axis=1)
+    length = np.sqrt((chord * chord).sum(axis=0))
+    # Lengths, minus lengths and minus turns, each at the sample after it.
+    spread = np.empty((3, n_points))
+    spread[0, :-1] = length
+    spread[0, -1] = length[-1]
+    spread[1] = -spread[0]
+    spread[2, [0, -1]] = 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        unit = chord / length
+        np.add(unit[:, :-1], unit[:, 1:], out=tangent[:, 1:-1])
+        step = unit[:, 1:] - unit[:, :-1]
+        gap = np.sqrt((step * step).sum(axis=0))
+        # A turn that is not a number (a chord of no length) proves nothing.
+        gap[np.isnan(gap)] = np.inf
+        np.multiply(gap, -1.001, out=spread[2, 1:-1])
+        # Over chords i - w - 1 .. i + w and turns at i - w .. i + w about i.
+        low = ndimage.minimum_filter1d(spread, 2 * _WALK + 3, axis=1, mode="nearest")
+        shortest, longest, turn = low[0], -low[1], -low[2]
+        size = np.sqrt((tangent * tangent).sum(axis=0))
+        ok = (turn <= 0.1001) & (longest < shortest * _SPREAD) & (size > 1.0)
+        # Not a number where nothing is proved: every bound fails.
+        inverse = 1.0 / np.where(ok, shortest * (1.0 - 40.5 * turn * turn), np.nan)
+        k1 = inverse / size
+        k2 = np.maximum(longest * turn * inverse * inverse, inverse / _FAR)
+    return k1, k2, tangent
 
 
 def _window_min(

@@ -1,7 +1,9 @@
 """The fast encode paths against the slow ones they replaced, kept here.
 
 ``crossings`` (the nearest-section walk and the crossing search) must give the
-same bits as its former implementation, ``frames`` the same arc lengths and
+same bits as its former implementation (the walk from any start, also where
+:func:`tlgc.nearest_sections._fine_walk` proves an answer without the whole
+first window), ``frames`` the same arc lengths and
 tangents to the bit and the same frames to round-off (the normal is now carried
 as an angle; the former code chains rotations). The former code is copied
 below unchanged, apart from names.
@@ -13,7 +15,7 @@ import numpy as np
 import pytest
 
 import tlgc
-from tlgc import crossings, frames
+from tlgc import crossings, frames, nearest_sections
 from tlgc._tps import ThinPlateSpline, thin_plate_spline
 
 FloatArray = np.ndarray
@@ -522,6 +524,62 @@ def test_crossings_are_the_former_ones_to_the_bit(case):
         assert not crosses.all()
     if case == 6:  # back and forth across planes: several crossings per demo
         assert got.shape[1] > demos.shape[0]
+
+
+def _walk_cases() -> list[tuple[np.ndarray, np.ndarray]]:
+    """Directrices and points to walk: smooth, jittered, tight, stopping, doubling."""
+    rng = np.random.default_rng(9)
+    cases = []
+    for demos in _synthetic_sets():
+        cases.append((demos.mean(axis=0), demos.reshape(-1, 3)))
+    s = np.linspace(0.0, 6.0 * np.pi, 600)
+    helix = np.stack((np.cos(s), np.sin(s), 0.05 * s), axis=1)
+    # Points near and far (beyond the radius of curvature) from a tight helix.
+    for scale in (0.01, 0.3, 3.0):
+        cases.append((helix, helix + rng.normal(scale=scale, size=helix.shape)))
+    jittered = helix + rng.normal(scale=1e-3, size=helix.shape)
+    cases.append((jittered, helix + rng.normal(scale=0.05, size=helix.shape)))
+    line = np.stack((s, 0 * s, 0 * s), axis=1)
+    stops = np.concatenate((line[:200], np.repeat(line[200:201], 30, 0), line[200:]))
+    cases.append((stops, stops + rng.normal(scale=0.5, size=stops.shape)))
+    back = np.concatenate((line, line[::-1] + np.array([0.0, 1e-3, 0.0])))
+    cases.append((back, back + rng.normal(scale=0.2, size=back.shape)))
+    # Chords of very different lengths.
+    uneven = np.stack((np.cumsum(rng.uniform(0.002, 0.04, 400)), 0 * s[:400]), axis=1)
+    uneven = np.column_stack((uneven, np.sin(uneven[:, 0])))
+    cases.append((uneven, uneven + rng.normal(scale=0.01, size=uneven.shape)))
+    return cases
+
+
+@pytest.mark.parametrize("case", range(14))
+def test_walks_are_the_former_walk(case):
+    directrix, x = _walk_cases()[case]
+    columns = [np.ascontiguousarray(directrix[:, k]) for k in range(3)]
+    n = len(directrix)
+    rng = np.random.default_rng(case)
+    own = np.arange(len(x)) % n
+    starts = [own, np.clip(own + rng.integers(-40, 41, len(x)), 0, n - 1)]
+    # Starts the fine walk gets: one or two steps from the former walk's answer.
+    found = _walk(columns, x, own)
+    starts.append(np.clip(found + rng.integers(-2, 3, len(x)), 0, n - 1))
+    for start in starts:
+        expected = _walk(columns, x, start)
+        np.testing.assert_array_equal(
+            nearest_sections._walk(columns, x, start), expected
+        )
+        np.testing.assert_array_equal(
+            nearest_sections._fine_walk(columns, x, start), expected
+        )
+
+
+def test_certificate_proves_most_of_a_smooth_walk():
+    # The fine walk's shortcut is taken (the comparison above covers its
+    # answers): most points of smooth demos are proved nearest their minimum.
+    demos = _synthetic_sets()[1]
+    columns = [np.ascontiguousarray(demos.mean(axis=0)[:, k]) for k in range(3)]
+    k1, k2, _ = nearest_sections._certificate(columns)
+    assert np.isfinite(k1[8:-8]).mean() > 0.9
+    assert np.isfinite(k2[8:-8]).mean() > 0.9
 
 
 @pytest.mark.parametrize("noise", [0.01, 0.05])
