@@ -53,13 +53,14 @@ class RayTables:
     table : array, shape (n * width,)
         The knot table, flat; ``width = m_max * KNOTS_PER_PIECE + 1``.
     inner_knots : list of array, shape (n * m_max,)
-        Angles of knots 1, 2, 3 of every piece.
+        Angles of knots 1, 2, 3 of every piece (empty unless ``uniform_pieces``).
     lengths : array, shape (n * m_max,)
         ``h`` of every piece.
     packed_coefs : array, shape (8, n * m_max)
         Rows ``x_0..x_3`` then ``y_0..y_3`` of every piece.
     search_keys : array, shape (n * width,)
-        The table with row ``i`` offset by ``8 i`` (one sorted search for all).
+        The table with row ``i`` offset by ``8 i`` (one sorted search for all);
+        empty if ``uniform_pieces`` (which finds the knots without it).
     start_angle : array, shape (n,)
         [rad].
     n_pieces : array of int, shape (n,)
@@ -96,26 +97,35 @@ class RayTables:
         """Build the lookup arrays of loops (see :class:`SplineSections`)."""
         n_sections, m_max = coefs.shape[:2]
         width = knot_angles.shape[1]
-        knots = knot_angles[:, :-1].reshape(n_sections * m_max, KNOTS_PER_PIECE)
         flat = coefs.reshape(-1, 8)  # (piece, (d, axis))
-        offsets = _ROW_OFFSET * np.arange(n_sections)[:, None]
         m = int(n_pieces[0])
         uniform = 0
         if np.all(n_pieces == m) and width == m * KNOTS_PER_PIECE + 1:
             starts = knot_angles[:, : m * KNOTS_PER_PIECE : KNOTS_PER_PIECE]
             expected = np.arange(m) * (_TWO_PI / m)
-            if np.allclose(starts, expected, rtol=0.0, atol=1e-9):
+            # The first row decides most tables, cheaply.
+            if np.allclose(starts[:1], expected, rtol=0.0, atol=1e-9) and np.allclose(
+                starts, expected, rtol=0.0, atol=1e-9
+            ):
                 uniform = m
+        inner: list[FloatArray] = []
+        keys = np.empty(0)
+        if uniform:
+            knots = knot_angles[:, :-1].reshape(n_sections * m_max, KNOTS_PER_PIECE)
+            inner = [
+                np.ascontiguousarray(knots[:, j]) for j in range(1, KNOTS_PER_PIECE)
+            ]
+        else:
+            offsets = _ROW_OFFSET * np.arange(n_sections)[:, None]
+            keys = np.asarray((knot_angles + offsets).ravel(), dtype=np.float64)
         return cls(
             table=np.ascontiguousarray(knot_angles).ravel(),
-            inner_knots=[
-                np.ascontiguousarray(knots[:, j]) for j in range(1, KNOTS_PER_PIECE)
-            ],
+            inner_knots=inner,
             lengths=np.asarray(np.diff(breaks, axis=1).ravel(), dtype=np.float64),
             packed_coefs=np.ascontiguousarray(
                 np.concatenate((flat[:, 0::2].T, flat[:, 1::2].T))
             ),
-            search_keys=np.asarray((knot_angles + offsets).ravel(), dtype=np.float64),
+            search_keys=keys,
             start_angle=start_angle,
             n_pieces=n_pieces,
             width=width,
