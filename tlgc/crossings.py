@@ -84,18 +84,38 @@ def section_points(
     -------
     array, shape (n_points, m, 3)
         ``m >= n_demos`` crossing points per section, [m]; rows are padded by
-        repeating their first point.
+        repeating their first point. A view of a ``(3, n_points, m)`` array:
+        each coordinate is contiguous.
     """
-    n_points = len(directrix)
-    _, section, points = _all_crossings(demos, directrix, t)
-    order = np.argsort(section, kind="stable")
-    section, points = section[order], points[order]
+    n_demos, n_points, _ = demos.shape
+    nearest, x, segment, section, f0, f1 = _crossings(demos, directrix, t)
+    columns = _crossing_points(x, segment, f0, f1)
+    # Crossings by section, then by segment (demo, then sample); a demo's
+    # stand-in for a plane it does not cross after them, by demo. The keys are
+    # distinct, so any sort gives the order.
+    n_samples = n_demos * n_points
+    key = section * (n_samples + n_demos) + segment
+    miss_demo, missing, stand_in = _stand_ins(
+        demos, directrix, t, nearest, segment // n_points, section
+    )
+    if len(missing):
+        last = missing * (n_samples + n_demos) + n_samples + miss_demo
+        key = np.concatenate((key, last))
+        section = np.concatenate((section, missing))
+        columns = [np.concatenate((c, stand_in[:, k])) for k, c in enumerate(columns)]
+    order = np.argsort(key)
+    section = section[order]
     counts = np.bincount(section, minlength=n_points)
     starts = np.cumsum(counts) - counts
-    rank = np.arange(len(section)) - starts[section]
-    out = np.repeat(points[starts][:, None, :], counts.max(), axis=1)
-    out[section, rank] = points
-    return out
+    width = int(counts.max())
+    # Coordinates along axis 0, each (n_points, m) block filled column by column.
+    out = np.empty((3, n_points, width))
+    flat = section * width + np.arange(len(section)) - starts[section]
+    for k in range(3):
+        ranked = columns[k][order]
+        out[k] = ranked[starts][:, None]
+        out[k].reshape(-1)[flat] = ranked
+    return np.moveaxis(out, 0, -1)
 
 
 def _all_crossings(
@@ -103,7 +123,34 @@ def _all_crossings(
 ) -> tuple[IntArray, IntArray, FloatArray]:
     """All local crossings: (demo index, section index, crossing point (m, 3)).
 
-    In the order of (segment, section), segments ordered by demo then sample.
+    In the order of (segment, section), segments ordered by demo then sample;
+    each demonstration's stand-ins for planes it does not cross after them.
+    """
+    n_points = len(directrix)
+    nearest, x, segment, section, f0, f1 = _crossings(demos, directrix, t)
+    order = np.argsort(segment, kind="stable")
+    segment, section, f0, f1 = segment[order], section[order], f0[order], f1[order]
+    points = np.stack(_crossing_points(x, segment, f0, f1), axis=1)
+    demo = segment // n_points
+    miss_demo, missing, stand_in = _stand_ins(
+        demos, directrix, t, nearest, demo, section
+    )
+    if len(missing):
+        demo = np.concatenate((demo, miss_demo))
+        section = np.concatenate((section, missing))
+        points = np.concatenate((points, stand_in))
+    return demo, section, points
+
+
+def _crossings(
+    demos: FloatArray, directrix: FloatArray, t: FloatArray
+) -> tuple[IntArray, list[FloatArray], IntArray, IntArray, FloatArray, FloatArray]:
+    """Local sections, the demos' coordinates (flat), then every local crossing.
+
+    A crossing is its segment, section, and ``f0``, ``f1``: ``(x - c) . t`` of
+    the segment's ends. The crossings
+    come block by block of segments, each block's by section offset then
+    segment, then those listed.
     """
     n_demos, n_points, _ = demos.shape
     nearest = local_sections(demos, directrix)
@@ -127,25 +174,44 @@ def _all_crossings(
         parts.append(_dense_crossings(x, cs, ts, seg_index, lo, hi, g0, rows))
     parts.append(_listed_crossings(x, cs, ts, seg_index, lo, hi))
     segment, section, f0, f1 = (np.concatenate(a) for a in zip(*parts, strict=True))
-    order = np.argsort(segment, kind="stable")
-    segment, section, f0, f1 = segment[order], section[order], f0[order], f1[order]
+    return nearest, x, segment, section, f0, f1
+
+
+def _crossing_points(
+    x: list[FloatArray], segment: IntArray, f0: FloatArray, f1: FloatArray
+) -> list[FloatArray]:
+    """Where each segment crosses its plane: three coordinate arrays (m,)."""
     frac = f0 / (f0 - f1)
-    points = np.empty((len(segment), 3))
-    for k in range(3):
-        a, b = x[k][segment], x[k][segment + 1]
-        points[:, k] = a + frac * (b - a)
-    demo = segment // n_points
+    out = []
+    for xk in x:
+        a, b = xk[segment], xk[segment + 1]
+        out.append(a + frac * (b - a))
+    return out
+
+
+def _stand_ins(
+    demos: FloatArray,
+    directrix: FloatArray,
+    t: FloatArray,
+    nearest: IntArray,
+    demo: IntArray,
+    section: IntArray,
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """Demo and section of each plane a demo does not cross, and its stand-in (m, 3).
+
+    The stand-in is the demo's sample nearest that section projected onto its
+    plane along ``t_i``.
+    """
+    n_demos, n_points, _ = demos.shape
     crossed = np.zeros((n_demos, n_points), dtype=bool)
     crossed[demo, section] = True
     miss_demo, missing = np.nonzero(~crossed)
-    if len(missing):
-        pick = _nearest_samples(nearest, miss_demo, missing)
-        q = demos[miss_demo, pick]
-        f = np.einsum("ij,ij->i", q - directrix[missing], t[missing])
-        demo = np.concatenate((demo, miss_demo))
-        section = np.concatenate((section, missing))
-        points = np.concatenate((points, q - f[:, None] * t[missing]))
-    return demo, section, points
+    if not len(missing):
+        return miss_demo, missing, np.empty((0, 3))
+    pick = _nearest_samples(nearest, miss_demo, missing)
+    q = demos[miss_demo, pick]
+    f = np.einsum("ij,ij->i", q - directrix[missing], t[missing])
+    return miss_demo, missing, q - f[:, None] * t[missing]
 
 
 Crossings = tuple[IntArray, IntArray, FloatArray, FloatArray]
@@ -220,9 +286,10 @@ def _dense_crossings(
     np.logical_or(up, down, out=hit)
     np.less_equal(section, hi[g0 : g0 + rows], out=up)
     np.logical_and(hit, up, out=hit)
-    # Transposed: the hits in (segment, section) order.
-    col, row = np.nonzero(hit.T)
-    return seg[col], section[row, col], f0[row, col], f1[row, col]
+    # By section offset, then segment: flat indices are far cheaper than 2-D ones.
+    flat = np.flatnonzero(hit)
+    col = flat - (flat // len(seg)) * len(seg)
+    return seg[col], section.ravel()[flat], f0.ravel()[flat], f1.ravel()[flat]
 
 
 def _listed_crossings(

@@ -254,6 +254,21 @@ def section_points(
     return out
 
 
+def effective_points(
+    demos: FloatArray, directrix: FloatArray, t: FloatArray
+) -> FloatArray:
+    """Return where each demonstration crosses each section plane (nearest ``c_i``)."""
+    n_demos, n_points, _ = demos.shape
+    demo, section, points = _all_crossings(demos, directrix, t)
+    dist = np.linalg.norm(points - directrix[section], axis=1)
+    key = demo * n_points + section
+    order = np.lexsort((dist, key))
+    first = order[np.unique(key[order], return_index=True)[1]]
+    out = np.empty((n_points, n_demos, 3))
+    out[section[first], demo[first]] = points[first]
+    return out
+
+
 def local_sections(demos: FloatArray, directrix: FloatArray) -> IntArray:
     """Return each sample's nearest directrix index on its own pass of the skill.
 
@@ -515,6 +530,10 @@ def test_crossings_are_the_former_ones_to_the_bit(case):
     )
     got = crossings.section_points(demos, directrix, t)
     np.testing.assert_array_equal(got, section_points(demos, directrix, t))
+    np.testing.assert_array_equal(
+        crossings.effective_points(demos, directrix, t),
+        effective_points(demos, directrix, t),
+    )
     if case == 5:  # demos that start after the first plane or end before the last
         f = (
             np.einsum("jkd,id->jik", demos, t)
@@ -646,6 +665,10 @@ def test_paper_crossings_are_the_former_ones(name):
     np.testing.assert_array_equal(
         crossings.section_points(demos, directrix, t),
         section_points(demos, directrix, t),
+    )
+    np.testing.assert_array_equal(
+        crossings.effective_points(demos, directrix, t),
+        effective_points(demos, directrix, t),
     )
 
 
