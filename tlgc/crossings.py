@@ -24,7 +24,7 @@ IntArray = npt.NDArray[np.intp]
 # Sections tested on either side of a segment's local sections, and the sections
 # of every segment tested on a dense grid (the rest are listed).
 _BAND = 2
-_ROUNDS = 2 * _BAND + 3
+_ROUNDS = 2 * _BAND + 2
 
 
 def effective_points(
