@@ -58,10 +58,19 @@ def arc_length(points: FloatArray) -> FloatArray:
     u : array, shape (n_points,)
         ``u[0] = 0`` and ``u[i]`` the length of the polyline up to sample ``i``, [m].
     """
+    return _arc_length(_steps(_columns(points)))
+
+
+def _steps(columns: list[FloatArray]) -> list[FloatArray]:
+    """Chords between consecutive samples, coordinate by coordinate, each (n - 1,)."""
+    return [col[1:] - col[:-1] for col in columns]
+
+
+def _arc_length(steps: list[FloatArray]) -> FloatArray:
+    """:func:`arc_length` of the polyline with these chords (:func:`_steps`)."""
     # Coordinate by coordinate (a reduction over a trailing axis of 3 is slow),
     # summed in the order of np.linalg.norm.
-    steps = [np.diff(points[:, k]) for k in range(3)]
-    u = np.empty(len(points))
+    u = np.empty(len(steps[0]) + 1)
     u[0] = 0.0
     np.cumsum(np.sqrt(_dot(steps, steps)), out=u[1:])
     return u
@@ -86,12 +95,22 @@ def tangents(points: FloatArray) -> FloatArray:
     t : array, shape (n_points, 3)
         Unit tangents.
     """
-    u = arc_length(points)
-    n = len(points)
+    columns = _columns(points)
+    t = _tangents(columns, _steps(columns))
+    out = np.empty((len(points), 3))
+    for k in range(3):
+        out[:, k] = t[k]
+    return out
+
+
+def _tangents(columns: list[FloatArray], steps: list[FloatArray]) -> list[FloatArray]:
+    """:func:`tangents` of the polyline ``columns`` (chords ``steps``), by column."""
+    u = _arc_length(steps)
+    n = len(u)
     h = u[-1] / (n - 1)
     ahead = np.minimum(np.searchsorted(u, u + h, side="left"), n - 1)
     behind = np.maximum(np.searchsorted(u, u - h, side="right") - 1, 0)
-    chords = [points[ahead, k] - points[behind, k] for k in range(3)]
+    chords = [col.take(ahead) - col.take(behind) for col in columns]
     norms = np.sqrt(_dot(chords, chords))
     ok = norms > _TINY * max(u[-1], 1.0)
     if not ok.all():
@@ -101,10 +120,7 @@ def tangents(points: FloatArray) -> FloatArray:
         nearest = good[np.clip(np.searchsorted(good, np.arange(n)), 0, len(good) - 1)]
         chords = [c[nearest] for c in chords]
         norms = norms[nearest]
-    out = np.empty((n, 3))
-    for k in range(3):
-        out[:, k] = chords[k] / norms
-    return out
+    return [c / norms for c in chords]
 
 
 def _any_perpendicular(v: list[FloatArray]) -> list[FloatArray]:
@@ -134,9 +150,11 @@ def _reflect(u: list[FloatArray], v: list[FloatArray]) -> list[FloatArray]:
 
 
 def _step_mirrors(
-    points: FloatArray, t: list[FloatArray]
+    points: FloatArray, t: list[FloatArray], chords: list[FloatArray]
 ) -> tuple[list[FloatArray], list[FloatArray]]:
     """Return the mirrors' normals ``v1, v2`` of each step (columns, each (n - 1,)).
+
+    ``chords`` are the steps between samples (:func:`_steps`).
 
     ``frame_{i+1} = H(v2_i) H(v1_i) frame_i`` with ``H(v) = I - 2 v v^T / v^T v``.
     Double reflection (Wang et al. 2008): across the plane normal to the chord,
@@ -148,7 +166,6 @@ def _step_mirrors(
     scale = max(float(np.abs(points).max()), 1.0)
     t0 = [tk[:-1] for tk in t]
     t1 = [tk[1:] for tk in t]
-    chords = [np.diff(points[:, k]) for k in range(3)]
     degenerate = _dot(chords, chords) < (_TINY * scale) ** 2
     v1 = [np.where(degenerate, a, c) for a, c in zip(t0, chords, strict=True)]
     along = 2.0 * _dot(v1, t0) / _dot(v1, v1)
@@ -185,19 +202,21 @@ def rotation_minimizing_frames(
     world_R_frame : array, shape (n_points, 3, 3)
         Columns ``(t, n, b)``; orthonormal with det +1.
     """
-    t = tangents(points)
-    tc = _columns(t)
+    columns = _columns(points)
+    steps = _steps(columns)
+    tc = _tangents(columns, steps)
     u = _any_perpendicular(tc)
     w = _cross(tc, u)
     if normal0 is None:
         angle0 = 0.0
     else:
-        n0 = normal0 - np.dot(normal0, t[0]) * t[0]
+        t0 = np.array([tk[0] for tk in tc])
+        n0 = normal0 - np.dot(normal0, t0) * t0
         u0, w0 = (np.array([ak[0] for ak in a]) for a in (u, w))
         angle0 = float(np.arctan2(n0 @ w0, n0 @ u0))
     # u_i carried to sample i + 1 by the step's two mirrors, then its angle from
     # u_{i+1} about t_{i+1}: the step's change of the normal's angle.
-    v1, v2 = _step_mirrors(points, tc)
+    v1, v2 = _step_mirrors(points, tc, steps)
     carried = _reflect(_reflect([a[:-1] for a in u], v1), v2)
     step = np.arctan2(
         _dot(carried, [a[1:] for a in w]), _dot(carried, [a[1:] for a in u])
@@ -208,8 +227,8 @@ def rotation_minimizing_frames(
     angle[1:] += angle0
     cos, sin = np.cos(angle), np.sin(angle)
     out = np.empty((len(points), 3, 3))
-    out[:, :, 0] = t
     for k in range(3):
+        out[:, k, 0] = tc[k]
         out[:, k, 1] = cos * u[k] + sin * w[k]
         out[:, k, 2] = cos * w[k] - sin * u[k]
     return out
