@@ -92,7 +92,8 @@ def section_points(
     columns = _crossing_points(x, segment, f0, f1)
     # Crossings by section, then by segment (demo, then sample); a demo's
     # stand-in for a plane it does not cross after them, by demo. The keys are
-    # distinct, so any sort gives the order.
+    # distinct, so any sort gives the order (a stable one is the fastest here:
+    # the keys come in ascending runs).
     n_samples = n_demos * n_points
     key = section * (n_samples + n_demos) + segment
     miss_demo, missing, stand_in = _stand_ins(
@@ -103,7 +104,7 @@ def section_points(
         key = np.concatenate((key, last))
         section = np.concatenate((section, missing))
         columns = [np.concatenate((c, stand_in[:, k])) for k, c in enumerate(columns)]
-    order = np.argsort(key)
+    order = np.argsort(key, kind="stable")
     section = section[order]
     counts = np.bincount(section, minlength=n_points)
     starts = np.cumsum(counts) - counts
@@ -169,7 +170,10 @@ def _crossings(
     # The first _ROUNDS sections of every segment on a dense grid, block by
     # block; the rest (segments whose local sections are far apart) listed.
     parts = []
-    rows = max(1, BLOCK // _ROUNDS)
+    # Blocks of about BLOCK entries, equal in size (a small last block costs as
+    # many numpy calls as a full one).
+    n_blocks = max(1, round(len(lo) * _ROUNDS / BLOCK))
+    rows = max(1, -(-len(lo) // n_blocks))
     for g0 in range(0, len(lo), rows):
         parts.append(_dense_crossings(x, cs, ts, seg_index, lo, hi, g0, rows))
     parts.append(_listed_crossings(x, cs, ts, seg_index, lo, hi))
@@ -203,9 +207,12 @@ def _stand_ins(
     plane along ``t_i``.
     """
     n_demos, n_points, _ = demos.shape
-    crossed = np.zeros((n_demos, n_points), dtype=bool)
-    crossed[demo, section] = True
-    miss_demo, missing = np.nonzero(~crossed)
+    # Flat indices: 2-D ones cost several times more.
+    crossed = np.zeros(n_demos * n_points, dtype=bool)
+    crossed[demo * n_points + section] = True
+    absent = np.flatnonzero(~crossed)
+    miss_demo = absent // n_points
+    missing = absent - miss_demo * n_points
     if not len(missing):
         return miss_demo, missing, np.empty((0, 3))
     pick = _nearest_samples(nearest, miss_demo, missing)
@@ -302,7 +309,9 @@ def _listed_crossings(
 ) -> Crossings:
     """Crossings of segments with their sections past the first ``_ROUNDS``."""
     counts = np.maximum(hi - lo + 1 - _ROUNDS, 0)
-    owner = np.repeat(np.arange(len(lo)), counts)
+    rows = np.flatnonzero(counts)
+    counts = counts[rows]
+    owner = np.repeat(rows, counts)
     segment = seg_index[owner]
     section = (
         lo[owner]
