@@ -12,7 +12,7 @@ A spline's samples are its vertices (the pieces' starts) and, where the map is
 not linear at the section's scale, the middles of its pieces. They depend on
 the old sections only, so they (and their Gram matrices) are kept with the
 sections, weakly, for every later generalization of the same model; the
-sections are mapped in blocks whose arrays stay in the cache.
+sections are mapped in blocks of a few tens of thousands of samples.
 """
 
 from __future__ import annotations
@@ -38,9 +38,11 @@ IntArray = npt.NDArray[np.intp]
 
 # Boundary samples per circle or ellipse.
 _RING = 12
-# Spline samples (vertices and middles) per block of sections: one block of
-# the ray solve (tlgc._spline_rays), whose arrays stay in the cache.
-_BLOCK_SAMPLES = 16384
+# Spline samples (vertices and middles) per block of sections, about a dozen
+# arrays of this length live at once: fewer blocks spend less in numpy's call
+# overhead, larger ones outgrow what the allocator keeps between calls (fresh
+# megabytes fault in page by page). Two blocks for pick_place (1490 x 48).
+_BLOCK_SAMPLES = 36864
 # Kernel weights below this [m] leave the map affine to round-off: no section
 # will need its middles.
 _AFFINE = 1e-12
