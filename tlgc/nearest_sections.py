@@ -137,7 +137,7 @@ def _fine_walk(columns: list[FloatArray], x: FloatArray, start: IntArray) -> Int
     inner = np.abs(index - start) < _INNER
     # No clipped entry in the first window.
     inner &= (start >= _WALK) & (start < n_points - _WALK)
-    at = np.where(inner, index, _WALK)
+    at = np.where(inner, index, 0)
     k1, k2, tangent = _certificate(columns)
     along = (coords[0] - columns[0][at]) * tangent[0][at]
     along += (coords[1] - columns[1][at]) * tangent[1][at]

@@ -567,10 +567,13 @@ def _walk_cases() -> list[tuple[np.ndarray, np.ndarray]]:
     uneven = np.stack((np.cumsum(rng.uniform(0.002, 0.04, 400)), 0 * s[:400]), axis=1)
     uneven = np.column_stack((uneven, np.sin(uneven[:, 0])))
     cases.append((uneven, uneven + rng.normal(scale=0.01, size=uneven.shape)))
+    # Shorter than the first window.
+    for n in (4, 12):
+        cases.append((helix[:n], helix[:n] + rng.normal(scale=0.05, size=(n, 3))))
     return cases
 
 
-@pytest.mark.parametrize("case", range(14))
+@pytest.mark.parametrize("case", range(16))
 def test_walks_are_the_former_walk(case):
     directrix, x = _walk_cases()[case]
     columns = [np.ascontiguousarray(directrix[:, k]) for k in range(3)]
@@ -582,12 +585,13 @@ def test_walks_are_the_former_walk(case):
     found = _walk(columns, x, own)
     starts.append(np.clip(found + rng.integers(-2, 3, len(x)), 0, n - 1))
     for start in starts:
-        expected = _walk(columns, x, start)
+        walk = nearest_sections._walk(columns, x, start)
+        # The former walk wraps its window around a curve shorter than half
+        # the window (it pads by n samples); the walk clips it.
+        if n > _WALK:
+            np.testing.assert_array_equal(walk, _walk(columns, x, start))
         np.testing.assert_array_equal(
-            nearest_sections._walk(columns, x, start), expected
-        )
-        np.testing.assert_array_equal(
-            nearest_sections._fine_walk(columns, x, start), expected
+            nearest_sections._fine_walk(columns, x, start), walk
         )
 
 
