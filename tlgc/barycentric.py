@@ -250,10 +250,48 @@ def start_weights(
     boundary = np.zeros((k, 2))
     out = np.flatnonzero(gap > _ON_HULL * hull.scale)
     if len(out):
+        _anchor_inside(model, hull, local[out], nearest, weights, gap, out)
         g, reach, _ = _section_exit.exit_points(model, nearest[out], q[out])
         boundary[out] = g
         beta[out] = np.where(np.isfinite(reach), gap[out] / reach, np.inf)
     return StartWeights(weights, beta, boundary, nearest)
+
+
+def _anchor_inside(
+    model: GeneralizedCylinder,
+    hull: StartHull,
+    local: FloatArray,
+    nearest: FloatArray,
+    weights: FloatArray,
+    gap: FloatArray,
+    rows: IntArray,
+) -> None:
+    """Move ``p_H`` into the first section where ``H_2`` sticks out of it.
+
+    For a start inside the section whose nearest point ``p_H`` of ``H_2`` is
+    not, the anchor becomes the first point inside the section on the segment
+    from ``p_H`` to the starts' centroid (inside ``H_2``, which is convex, when
+    the centroid is inside the section): the start then lies between the
+    anchor and the section's boundary, as every other start outside ``H_2``
+    does, and the anchor moves continuously with it. ``nearest``, ``weights``
+    and ``gap`` are updated in place at those ``rows``.
+    """
+    q = local[:, 1:]
+    p = nearest[rows]
+    centre = hull.points[:, 1:].mean(axis=0)
+    if not _section_exit.inside(model, centre[None])[0]:
+        return
+    fix = np.flatnonzero(
+        _section_exit.inside(model, q) & ~_section_exit.inside(model, p)
+    )
+    if len(fix) == 0:
+        return
+    target = np.broadcast_to(centre, (len(fix), 2))
+    anchor = _section_exit.first_inside(model, p[fix], target)
+    at = rows[fix]
+    nearest[at] = anchor
+    weights[at] = _coordinates(hull, local[fix, 0], anchor)
+    gap[at] = np.linalg.norm(q[fix] - anchor, axis=1)
 
 
 def _nearest_in_shadow(hull: StartHull, q: FloatArray) -> tuple[FloatArray, FloatArray]:

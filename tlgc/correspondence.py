@@ -38,9 +38,16 @@ demonstrations' crossings with a margin): with ``q = (1 - beta) p_H + beta g``
 ``(1 - beta) D(p_H) + beta G(g)``, ``G`` the paper's (polar) reproduction from
 the boundary point ``g`` (ratio 1) with the same strategy and schedule. It is
 continuous across the edge of ``H_2`` (``beta = 0``) and reaches the paper's
-boundary path on the section's boundary (``beta = 1``). A start outside both
-the section and ``H_2`` is refused, or clamped (``outside="clamp"``) onto ``g``
-(or onto ``p_H`` where ``H_2`` sticks out of the section).
+boundary path on the section's boundary (``beta = 1``). Where ``p_H`` itself
+lies outside the section (``H_2`` sticks out of it), the anchor is the first
+point inside the section on the way from ``p_H`` to the starts' centroid
+(:func:`tlgc.barycentric.start_weights`), so every start inside the section is
+reproduced from where it is. A start outside both the section and ``H_2`` is
+refused, or clamped (``outside="clamp"``) onto ``g`` (or onto ``p_H`` where
+``H_2`` sticks out of the section). Such a mixed path, and the join from a
+start at a depth the hull does not span, are not held inside the cylinder by
+the blend factors: :func:`tlgc.containment.keep_inside` draws them in where
+they would leave (``off_hull`` of :func:`demo_paths`).
 """
 
 from __future__ import annotations
@@ -59,6 +66,7 @@ from tlgc.polar import Outside, Strategy, points_from_ratios, schedule
 __all__ = ["CORRESPONDENCES", "Correspondence", "demo_paths", "shrink"]
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 Correspondence: TypeAlias = Literal["demos", "polar"]
 CORRESPONDENCES: tuple[Correspondence, ...] = ("demos", "polar")
 
@@ -118,7 +126,7 @@ def demo_paths(
     eta_f: float | None = None,
     gamma: float | None = None,
     outside: Outside = "raise",
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, BoolArray]:
     """Reproduce from validated starts (k, 3) by the demonstrations (module notes).
 
     Returns
@@ -127,6 +135,12 @@ def demo_paths(
         Before the join onto the start (:func:`tlgc.approach.join_start`).
     starts : array, shape (k, 3)
         The starts, moved onto the boundary where ``outside="clamp"`` did.
+    off_hull : array of bool, shape (k,)
+        The starts outside the demonstrations' start hull: beside its shadow
+        (their paths blend with the paper's boundary path) or at a depth the
+        hull does not span there (their paths join the blend off it). Only
+        these may leave the cylinder; :func:`tlgc.containment.keep_inside`
+        brings them back.
 
     Raises
     ------
@@ -180,7 +194,9 @@ def demo_paths(
         )
         b = beta[edge, None, None]
         paths[edge] = (1.0 - b) * paths[edge] + b * polar
-    return paths, starts
+    offset = np.linalg.norm(paths[:, 0] - starts, axis=1)
+    scale = barycentric.start_hull(model).scale
+    return paths, starts, (beta > 0.0) | (offset > _BETA_SLACK * scale)
 
 
 def _blend(

@@ -286,7 +286,8 @@ def avoid(
         current: GeneralizedCylinder, at: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         if correspondence == "demos":
-            return demo_paths(current, at, strategy, eta_f, gamma, outside)
+            paths, at, _ = demo_paths(current, at, strategy, eta_f, gamma, outside)
+            return paths, at
         coords = start_coordinates(current, at, outside)
         eta = ratios(current, coords.eta0, strategy, eta_f, gamma)
         t0 = current.frames[0, :, 0]

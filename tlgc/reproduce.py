@@ -34,6 +34,7 @@ import numpy.typing as npt
 from tlgc import _checks, reference
 from tlgc._inputs import as_point_batch
 from tlgc.approach import check_depths, join_start
+from tlgc.containment import keep_inside
 from tlgc.corrections import (
     Correction,
     apply_corrections,
@@ -247,8 +248,14 @@ def reproduce_unobstructed(
     """
     starts = check_depths(model, starts, outside)
     if correspondence == "demos":
-        out, starts = demo_paths(model, starts, strategy, eta_f, gamma, outside)
-        return join_start(model, out, starts, in_place=True)
+        out, starts, off_hull = demo_paths(
+            model, starts, strategy, eta_f, gamma, outside
+        )
+        out = join_start(model, out, starts, in_place=True)
+        rows = np.flatnonzero(off_hull)
+        if len(rows):
+            out[rows] = keep_inside(model, out[rows])
+        return out
     coords = start_coordinates(model, starts, outside)
     eta = ratios(model, coords.eta0, strategy, eta_f, gamma)
     out = points_from_radii(model, coords.theta, eta, coords.rho)

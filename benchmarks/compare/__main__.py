@@ -84,13 +84,15 @@ Each row: TLGC with `correspondence="demos"` on one set and cross-section.
 cylinder*: `tlgc.contains` of its own cylinder from {targets.N_HULL} more
 starts in the demos' start hull (the convex hull of their first points:
 Dirichlet(1) and Dirichlet(0.3) blends of them, and blends at depths drawn
-from those the hull spans there); *spread, fixed* against ProMP 20's in the
-same run and against the demos blended with each of the ten starts' own
-(generating) weights; *own dev.*: the mean distance of the reproduction from
-a demo's first point to that demo; *start err., max*: over the ten starts,
-fixed and convergent; *end err., convergent*: the mean over the ten starts.
-Targets: inside >= 99 %, hull starts 100 %, spread >= ProMP 20's, own dev.
-<= 5 %, start err. <= 1e-9 m, end err. <= 1 %."""
+from those the hull spans there); *section starts in cylinder*: the same from
+{targets.N_SECTION} starts uniform over the first cross-section
+(`tlgc.sample_starts`, mostly outside the start hull); *spread, fixed*
+against ProMP 20's in the same run and against the demos blended with each
+of the ten starts' own (generating) weights; *own dev.*: the mean distance of
+the reproduction from a demo's first point to that demo; *start err., max*:
+over the ten starts, fixed and convergent; *end err., convergent*: the mean
+over the ten starts. Targets: inside >= 99 %, hull starts 100 %, spread >=
+ProMP 20's, own dev. <= 5 %, start err. <= 1e-9 m, end err. <= 1 %."""
 
 
 def run_services(n: int) -> dict[str, Any]:

@@ -4,8 +4,10 @@ Beside the ten starts of every method, each TLGC ``"demos"`` model reproduces
 from :data:`N_HULL` more starts drawn from the demos' start hull (the convex
 hull of their first points: Dirichlet(1) and Dirichlet(0.3) blends of them,
 and blends moved along the first tangent to a depth drawn uniformly from the
-depths the hull spans there), and :func:`tlgc.contains` of its own cylinder
-judges every point of them.
+depths the hull spans there), and from :data:`N_SECTION` starts uniform over
+its first cross-section (:func:`tlgc.sample_starts`: most lie outside the
+start hull), and :func:`tlgc.contains` of its own cylinder judges every point
+of them.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Extra starts from the start hull per set (a third of each kind).
 N_HULL = 60
+#: Starts uniform over the first cross-section per set.
+N_SECTION = 60
 #: The ProMP row the spread is compared with.
 PROMP = "ProMP 20 bf"
 
@@ -33,6 +37,7 @@ HEADER = (
     "section",
     "inside, fixed [%]",
     "hull starts in cylinder, fixed / convergent [%]",
+    "section starts in cylinder, fixed / convergent [%]",
     "spread, fixed",
     "ProMP 20 spread",
     "demos blended at the starts' weights",
@@ -73,8 +78,8 @@ def inside_fraction(model: tlgc.GeneralizedCylinder, paths: FloatArray) -> float
     return float(ok.mean())
 
 
-def hull_check(result: SetResult) -> dict[str, float]:
-    """Per TLGC ``"demos"`` method: its points inside from the hull starts."""
+def hull_check(result: SetResult) -> dict[str, dict[str, float]]:
+    """Per TLGC ``"demos"`` method: its points inside, from hull and section starts."""
     out = {}
     seed = zlib.crc32(result.demo_set.name.encode()) + 1
     for r in result.results:
@@ -82,14 +87,24 @@ def hull_check(result: SetResult) -> dict[str, float]:
         if r.family != "TLGC" or getattr(fit, "correspondence", None) != "demos":
             continue
         model = fit.model  # type: ignore[attr-defined]
-        starts = hull_starts(model, seed)
-        paths = tlgc.reproduce(
-            model,
-            starts,
-            strategy=fit.strategy,  # type: ignore[attr-defined]
-            correspondence="demos",
-        )
-        out[r.method] = inside_fraction(model, paths)
+        kinds = {
+            "hull": hull_starts(model, seed),
+            "section": tlgc.sample_starts(
+                model, N_SECTION, np.random.default_rng(seed)
+            ),
+        }
+        out[r.method] = {
+            kind: inside_fraction(
+                model,
+                tlgc.reproduce(
+                    model,
+                    starts,
+                    strategy=fit.strategy,  # type: ignore[attr-defined]
+                    correspondence="demos",
+                ),
+            )
+            for kind, starts in kinds.items()
+        }
     return out
 
 
@@ -98,7 +113,7 @@ def _row(results: Sequence[MethodResult], name: str) -> MethodResult | None:
 
 
 def targets_table(
-    results: Sequence[SetResult], checks: Sequence[dict[str, float]]
+    results: Sequence[SetResult], checks: Sequence[dict[str, dict[str, float]]]
 ) -> str:
     """The targets of ``"demos"`` per set and section (rows of :data:`HEADER`)."""
     rows = []
@@ -111,15 +126,17 @@ def targets_table(
             if fixed is None or conv is None:
                 continue
             f, c = fixed.metrics, conv.metrics
-            hull_f = check.get(fixed.method, float("nan"))
-            hull_c = check.get(conv.method, float("nan"))
+            missing = {"hull": float("nan"), "section": float("nan")}
+            in_f = check.get(fixed.method, missing)
+            in_c = check.get(conv.method, missing)
             start_err = max(f["max_start_error"], c["max_start_error"])  # type: ignore[type-var]
             rows.append(
                 (
                     res.demo_set.name,
                     section,
                     f"{100 * f['inside']:.1f}",  # type: ignore[operator]
-                    f"{100 * hull_f:.2f} / {100 * hull_c:.2f}",
+                    f"{100 * in_f['hull']:.2f} / {100 * in_c['hull']:.2f}",
+                    f"{100 * in_f['section']:.2f} / {100 * in_c['section']:.2f}",
                     f"{f['spread_ratio']:.3f}",
                     f"{promp.metrics['spread_ratio']:.3f}" if promp else "not run",
                     f"{res.blend_spread:.3f}",

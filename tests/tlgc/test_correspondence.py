@@ -8,6 +8,7 @@ from conftest import needs_paper_data
 
 import tlgc
 from tlgc.blend_factors import factors
+from tlgc.containment import keep_inside
 from tlgc.polar import points_from_radii, ratios, start_coordinates
 from tlgc.queries import contains_near
 
@@ -99,18 +100,49 @@ def test_every_start_in_the_start_hull_stays_inside_for_every_strategy(
         assert _inside(model, paths).all(), strategy
 
 
-def test_starts_over_the_whole_first_section_stay_inside_almost_everywhere(
+def test_starts_over_the_whole_first_section_stay_inside(
     model: tlgc.GeneralizedCylinder,
 ) -> None:
     # Outside the start hull the path blends a demos' path and the paper's
-    # boundary path: not inside by construction (measured here).
+    # boundary path, and tlgc.containment draws it in where it would leave.
     starts = tlgc.sample_starts(model, 40, np.random.default_rng(2))
     for strategy in ("fixed", "convergent", "divergent"):
         paths = reproduce(model, starts, strategy=strategy)
         assert np.isfinite(paths).all()
         np.testing.assert_allclose(paths[:, 0], starts, atol=1e-9)
-        inside = tlgc.contains(model, paths.reshape(-1, 3))
-        assert inside.mean() >= 0.99, strategy
+        assert _inside(model, paths).all(), strategy
+
+
+def test_keep_inside_leaves_a_path_that_stays_inside_bit_for_bit(
+    model: tlgc.GeneralizedCylinder,
+) -> None:
+    paths = reproduce(model, _blends(model, 10, 5))
+    assert _inside(model, paths).all()
+    assert np.array_equal(keep_inside(model, paths.copy()), paths)
+
+
+def test_keep_inside_draws_a_leaving_path_in_and_keeps_its_start(
+    model: tlgc.GeneralizedCylinder,
+) -> None:
+    # A path pushed out of the cylinder on a stretch of its middle: there,
+    # twice the section's largest radius along its normal.
+    path = reproduce(model, _blends(model, 1, 6))
+    middle = slice(model.n_points // 3, model.n_points // 2)
+    rows = np.arange(model.n_points)[middle]
+    pushed = path.copy()
+    reach = 2.0 * model.sections.max_radius()[rows]
+    pushed[0, middle] = (
+        model.directrix[middle] + reach[:, None] * model.frames[middle, :, 1]
+    )
+    assert not _inside(model, pushed).all()
+    kept = keep_inside(model, pushed.copy())
+    assert _inside(model, kept).all()
+    np.testing.assert_array_equal(kept[:, 0], pushed[:, 0])
+    # Only where it left (and the envelope's width about it) did it move.
+    far = np.ones(model.n_points, dtype=bool)
+    width = 2 * tlgc.fit.smoothing_half_width(model.n_points) + 1
+    far[max(middle.start - width, 0) : middle.stop + width] = False
+    np.testing.assert_array_equal(kept[0, far], pushed[0, far])
 
 
 def test_the_weights_are_convex_blends_of_the_demos_at_each_index(
@@ -338,3 +370,20 @@ def test_paper_demos_and_their_blends_stay_inside(
         np.testing.assert_allclose(paths[:, 0], starts, atol=1e-9)
         assert np.isfinite(paths).all()
         assert _inside(model, paths).all(), (name, strategy)
+
+
+@needs_paper_data
+def test_paper_starts_over_the_first_section_stay_inside_and_start_there(
+    paper_set: tuple[str, np.ndarray, tuple[int, int]],
+) -> None:
+    # Starts inside the first section but outside the demos' start hull: none
+    # is moved (on alpha, the hull's nearest point to some lies outside the
+    # section, which once clamped them), and no path leaves the cylinder.
+    name, demos, trim = paper_set
+    for kind in ("circle", "ellipse", "spline"):
+        model = tlgc.encode(demos, cross_section=kind, trim=trim)
+        starts = tlgc.sample_starts(model, 40, np.random.default_rng(0))
+        for strategy in ("fixed", "convergent"):
+            paths = reproduce(model, starts, strategy=strategy)
+            np.testing.assert_allclose(paths[:, 0], starts, atol=1e-12)
+            assert _inside(model, paths).all(), (name, kind, strategy)

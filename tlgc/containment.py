@@ -1,0 +1,80 @@
+"""Keep a reproduction inside its cylinder: the last step of ``correspondence="demos"``.
+
+Notation: ``x_i`` is point ``i`` of a path (``i = 0`` its start), ``c_i`` the
+directrix sample of the same index, ``r_i`` the point's membership ratio
+(:func:`tlgc._section_ratio.ratios`, that of :func:`tlgc.contains`: ``r <= 1``
+is inside). A blend of the demonstrations from a start in their start hull is
+held inside by the blend factors (:mod:`tlgc.blend_factors`). A start outside
+that hull (:func:`tlgc.correspondence.demo_paths`' ``off_hull``: beside its
+shadow, where the blend is mixed with the paper's boundary path, or at a depth
+the hull does not span, where the path is joined to the blend) has no such
+fit, and its path may leave where the sections' planes, through the
+demonstrations' crossings, tilt away from the blend's points.
+
+Each such path that leaves is drawn towards the directrix where it leaves,
+
+    x_i <- c_i + (1 - e_i) (x_i - c_i),
+
+with ``e_i`` the upper envelope (:func:`tlgc.fit.upper_envelope`, over the
+model's smoothing width) of the deficits ``d_i = 1 - rho / r_i`` of the points
+outside (0 elsewhere), which would bring a point of ratio proportional to its
+offset to the target ratio ``rho``: ``e >= d`` everywhere, it is continuous,
+and it is 0 away from where the path leaves, so a path that stays inside is
+returned unchanged (bit for bit). The start (``i = 0``) never moves. A point's
+ratio need not be proportional to its offset (its section plane turns as it
+moves), so the check is repeated: the target starts at ``1 - MARGIN``, its
+distance from the boundary doubles each round, and the last of :data:`ROUNDS`
+rounds puts the points still outside on the directrix (ratio 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from tlgc import _section_ratio
+from tlgc.cylinder import GeneralizedCylinder
+from tlgc.fit import smoothing_half_width, upper_envelope
+
+__all__ = ["MARGIN", "ROUNDS", "keep_inside"]
+
+FloatArray = npt.NDArray[np.float64]
+
+#: How far inside a point outside is brought at first: to ratio ``1 - MARGIN``.
+MARGIN = 0.01
+#: Shrinks of a path that still leaves; the last one is onto the directrix.
+ROUNDS = 6
+
+
+def keep_inside(model: GeneralizedCylinder, paths: FloatArray) -> FloatArray:
+    """Return ``paths`` (k, K, 3), each drawn into the cylinder where it leaves it.
+
+    Rows that stay inside are not touched; the others are changed in place.
+    """
+    k, n_points, _ = paths.shape
+    rows = np.arange(k)
+    hint = np.arange(1, n_points)
+    width = smoothing_half_width(model.n_points)
+    centre = model.directrix[1:n_points]
+    for round_ in range(ROUNDS + 1):
+        body = paths[rows, 1:]
+        ratio = _section_ratio.ratios(
+            model, body.reshape(-1, 3), np.tile(hint, len(rows))
+        ).reshape(len(rows), n_points - 1)
+        out = ratio > 1.0
+        leaving = np.flatnonzero(out.any(axis=1))
+        if len(leaving) == 0 or round_ == ROUNDS:
+            break
+        rows, ratio, out, body = (
+            rows[leaving],
+            ratio[leaving],
+            out[leaving],
+            body[leaving],
+        )
+        last = round_ == ROUNDS - 1
+        target = 0.0 if last else max(1.0 - MARGIN * 2.0**round_, 0.0)
+        deficit = np.zeros_like(ratio)
+        deficit[out] = 1.0 - target / ratio[out]
+        keep = 1.0 - np.minimum(upper_envelope(deficit.T, width).T, 1.0)
+        paths[rows, 1:] = centre + keep[..., None] * (body - centre)
+    return paths
