@@ -249,9 +249,11 @@ def _window_min(
 
     The entry is not clipped; its distance is that of the clipped sample.
     """
+    rows = max(1, BLOCK // (last - first + 1))
+    if len(at) <= rows:
+        return _block_min(columns, coords, at, first, last)
     index = np.empty(len(at), dtype=np.intp)
     low = np.empty(len(at))
-    rows = max(1, BLOCK // (last - first + 1))
     for lo in range(0, len(at), rows):
         part = slice(lo, lo + rows)
         index[part], low[part] = _block_min(
