@@ -290,6 +290,9 @@ def test_degenerate_demo_sets_give_finite_paths_from_their_starts(case: str) -> 
         own_in = tlgc.contains(model, paths[: len(own)].reshape(-1, 3))
         assert own_in[demos_in].all()
         assert tlgc.contains(model, paths.reshape(-1, 3)).mean() >= 0.95
+        # From the starts inside the first section, every point.
+        section = paths[len(own) : len(own) + 10]
+        assert _inside(model, section).all(), (case, strategy)
     for start in (far, behind):
         with pytest.raises(tlgc.InvalidInput, match="start"):
             reproduce(model, start)
