@@ -27,6 +27,8 @@ _INNER = 2
 _CERTAIN = 1e-3
 _FAR = 1e5
 _SPREAD = 100.0
+# Points below which np.argmin along axis 0 beats _first_argmin's comparisons.
+_FEW = 400
 
 
 def local_sections(demos: FloatArray, directrix: FloatArray) -> IntArray:
@@ -290,10 +292,13 @@ def _first_argmin(dist: FloatArray, low: FloatArray) -> IntArray:
     """``argmin(dist, axis=0)`` (the first minimum) of a (s, m) array.
 
     ``low`` is its minimum along axis 0. A comparison and a maximum along axis
-    0 run along the long axis, where an argmin along axis 0 would not.
+    0 run along the long axis, where an argmin along axis 0 would not (for
+    fewer than :data:`_FEW` points, np.argmin is faster).
     """
-    size = len(dist)
-    if size > 255:
+    size, width = dist.shape
+    # Few points: numpy's own argmin costs fewer calls (it is slow along axis
+    # 0 of long rows only).
+    if size > 255 or width < _FEW:
         return np.asarray(np.argmin(dist, axis=0), dtype=np.intp)
     weight = np.arange(size, 0, -1, dtype=np.uint8)[:, None]
     first = np.maximum.reduce((dist == low) * weight, axis=0)
