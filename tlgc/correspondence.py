@@ -194,7 +194,9 @@ def demo_paths(
         )
         b = beta[edge, None, None]
         paths[edge] = (1.0 - b) * paths[edge] + b * polar
-    offset = np.linalg.norm(paths[:, 0] - starts, axis=1)
+    # A start in the hull is the blend of the demos' starts at its weights.
+    blended = where.weights @ model.trimmed_demos[:, 0]
+    offset = np.linalg.norm(blended - starts, axis=1)
     scale = barycentric.start_hull(model).scale
     return paths, starts, (beta > 0.0) | (offset > _BETA_SLACK * scale)
 
