@@ -157,12 +157,9 @@ def align_poses(
     )
     turns = None
     if orientations is not None:
-        turns = np.stack(
-            [
-                resample_orientations(q, n_points, t)
-                for q, t in zip(orientations, stamps, strict=True)
-            ]
-        )
+        turns = np.empty((len(orientations), n_points, 4))
+        for j, (q, t) in enumerate(zip(orientations, stamps, strict=True)):
+            resample_orientations(q, n_points, t, out=turns[j])
     if method == "dtw":
         reference = out[0]
         for j in range(1, len(out)):
@@ -173,25 +170,38 @@ def align_poses(
             if turns is not None:
                 qsum = np.zeros((n_points, 4))
                 np.add.at(qsum, ia, turns[j][ib])
-                turns[j] = quaternions.continuous(
-                    qsum / np.linalg.norm(qsum, axis=1, keepdims=True)
-                )
+                np.divide(qsum, np.linalg.norm(qsum, axis=1, keepdims=True), out=qsum)
+                quaternions.make_continuous(qsum)
+                turns[j] = qsum
             out[j] = sums / counts
     return out, turns
 
 
 def resample_orientations(
-    q: FloatArray, n_points: int, times: FloatArray | None = None
+    q: FloatArray,
+    n_points: int,
+    times: FloatArray | None = None,
+    *,
+    out: FloatArray | None = None,
 ) -> FloatArray:
     """Resample unit quaternions (n_i, 4) to ``n_points`` on the sphere.
 
     Like :func:`resample`, at the same normalised times, by piecewise slerp.
+    ``out`` (``(n_points, 4)``), if given, receives the result and is returned.
     """
+    if times is None and len(q) == n_points:
+        if out is None:
+            return quaternions.continuous(q)
+        out[...] = q
+        quaternions.make_continuous(out)
+        return out
     q = quaternions.continuous(q)
     if times is None:
-        if len(q) == n_points:
-            return q
         times = np.linspace(0.0, 1.0, len(q))
     else:
         times = (times - times[0]) / (times[-1] - times[0])
-    return quaternions.resample(q, times, np.linspace(0.0, 1.0, n_points))
+    result = quaternions.resample(q, times, np.linspace(0.0, 1.0, n_points))
+    if out is None:
+        return result
+    out[...] = result
+    return out

@@ -115,6 +115,7 @@ def encode(
             )
         turns = as_demo_orientations(orientations, [len(d) for d in raw])
     aligned, aligned_q = align.align_poses(raw, turns, n_points, method, stamps)  # type: ignore[arg-type]
+    del turns  # before the sections' temporaries
     if min_thickness is None:
         # Column by column: a reduction along axis 0 of (n, 3) is slow.
         flat = aligned.reshape(-1, 3)
@@ -194,10 +195,20 @@ def encode_aligned(
     extra_options : dict, optional
         Stored in :attr:`GeneralizedCylinder.options` beside these options.
     orientations : array, shape (n_demos, n_points, 4), optional
-        Aligned, sign-continuous orientations (world, ``x, y, z, w``).
+        Aligned, sign-continuous orientations (world, ``x, y, z, w``), kept by
+        the model (not copied).
     """
     directrix = aligned.mean(axis=0)
     world_R_frame = frames.rotation_minimizing_frames(directrix)
+    head, tail = trim
+    keep = slice(head, len(directrix) - tail)
+    # The orientations first: their temporaries then come and go while less of
+    # the sections' is alive (a lower peak, so fewer pages faulted in anew).
+    tube = (
+        None
+        if orientations is None
+        else fit_tube(orientations, world_R_frame, keep, margin=margin)
+    )
     points = crossings.section_points(aligned, directrix, world_R_frame[:, :, 0])
     local = crossings.local_coordinates(points, directrix, world_R_frame)
     sections: CrossSections
@@ -208,8 +219,6 @@ def encode_aligned(
     else:
         sections = fit.fit_splines(local, min_thickness)
     sections = sections.scaled(np.full(sections.n_sections, 1.0 + margin))
-    head, tail = trim
-    keep = slice(head, len(directrix) - tail)
     kept = directrix[keep].copy()
     options: dict[str, object] = {"margin": margin, "min_thickness": min_thickness}
     options.update(extra_options or {})
@@ -222,9 +231,5 @@ def encode_aligned(
         trim=trim,
         profile="paper",
         options=options,
-        orientations=(
-            None
-            if orientations is None
-            else fit_tube(orientations, world_R_frame, keep, margin=margin)
-        ),
+        orientations=tube,
     )

@@ -129,7 +129,9 @@ def fit_tube(
     Parameters
     ----------
     aligned : array, shape (n_demos, n_samples, 4)
-        Aligned, sign-continuous demonstrated orientations (world).
+        Aligned, sign-continuous demonstrated orientations (world). Kept as the
+        tube's ``demos`` (not copied, and made read-only): pass an array of
+        your own.
     world_R_frame : array, shape (n_samples, 3, 3)
         The untrimmed section frames.
     keep : slice
@@ -141,9 +143,15 @@ def fit_tube(
     # F_i^-1 is linear and keeps inner products: the mean and the angles are
     # computed in the world, and only the mean is taken into the section frames.
     world = aligned[:, keep]
-    # Every demo on demo 0's side, sample by sample, then the chordal mean.
-    side = np.where(np.einsum("jic,ic->ji", world, world[0]) < 0.0, -1.0, 1.0)
-    total = np.einsum("ji,jic->ic", side, world)
+    # Every demo on demo 0's side, sample by sample, then the chordal mean: the
+    # sum demo after demo (x + (-y) is x - y exactly).
+    opposite = np.einsum("jic,ic->ji", world, world[0]) < 0.0
+    total = np.array(world[0])
+    for j in range(1, len(world)):
+        if opposite[j].any():
+            total += np.where(opposite[j][:, None], -world[j], world[j])
+        else:
+            total += world[j]
     norm = np.sqrt(np.einsum("ic,ic->i", total, total))
     if (norm <= 1e-9 * len(world)).any():
         i = int(np.argmax(norm <= 1e-9 * len(world)))
@@ -156,6 +164,6 @@ def fit_tube(
     cos_half = np.abs(np.einsum("jic,ic->ji", world, mean)).min(axis=0)
     angles = 2.0 * np.arccos(np.minimum(cos_half, 1.0))
     spread = np.minimum(np.maximum(angles * (1.0 + margin), min_spread), np.pi)
-    frame_q = quat.from_matrix(world_R_frame[keep])
-    local = quat.continuous(quat.multiply(quat.conjugate(frame_q), mean), axis=0)
-    return OrientationTube(local, spread, np.array(aligned))
+    local = quat.inverse_times(quat.from_matrix(world_R_frame[keep]), mean)
+    quat.make_continuous(local, axis=0)
+    return OrientationTube(local, spread, aligned)

@@ -26,7 +26,9 @@ __all__ = [
     "continuous",
     "exp",
     "from_matrix",
+    "inverse_times",
     "log",
+    "make_continuous",
     "multiply",
     "resample",
     "to_matrix",
@@ -51,11 +53,31 @@ def multiply(a: FloatArray, b: FloatArray) -> FloatArray:
     )
 
 
+def inverse_times(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Return ``conjugate(a) * b`` (``b`` in the frame ``a``), ``(..., 4)`` (broadcast).
+
+    The same numbers as :func:`multiply` of :func:`conjugate`, without the
+    conjugate's copy: ``x + (-y)`` is ``x - y`` exactly.
+    """
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack(
+        (
+            aw * bx - ax * bw - ay * bz + az * by,
+            aw * by + ax * bz - ay * bw - az * bx,
+            aw * bz - ax * by + ay * bx - az * bw,
+            aw * bw + ax * bx + ay * by + az * bz,
+        ),
+        axis=-1,
+    )
+
+
+_CONJUGATE = np.array([-1.0, -1.0, -1.0, 1.0])
+
+
 def conjugate(q: FloatArray) -> FloatArray:
     """Return the conjugate (the inverse of a unit quaternion), ``(..., 4)``."""
-    out = np.array(q, dtype=np.float64)
-    out[..., :3] *= -1.0
-    return out
+    return np.asarray(np.asarray(q, dtype=np.float64) * _CONJUGATE)
 
 
 def to_matrix(q: FloatArray) -> FloatArray:
@@ -79,27 +101,34 @@ def from_matrix(rotation: FloatArray) -> FloatArray:
 
     Shepperd's method: each matrix uses the largest of ``w, x, y, z`` as pivot.
     """
-    # One contiguous row per matrix entry: m[3 * i + j] is R_ij of every matrix.
-    m = np.ascontiguousarray(rotation.reshape(-1, 9).T)
-    # 4 x^2 - 1, 4 y^2 - 1, 4 z^2 - 1, 4 w^2 - 1: the largest is the pivot.
-    sq = np.stack(
-        (m[0] - m[4] - m[8], m[4] - m[0] - m[8], m[8] - m[0] - m[4], m[0] + m[4] + m[8])
-    )
-    s10, s02, s21 = m[3] + m[1], m[2] + m[6], m[7] + m[5]
-    d21, d02, d10 = m[7] - m[5], m[2] - m[6], m[3] - m[1]
-    one = 1.0 + sq
-    candidates = np.stack(
-        (
-            (one[0], s10, s02, d21),
-            (s10, one[1], s21, d02),
-            (s02, s21, one[2], d10),
-            (d21, d02, d10, one[3]),
-        )
-    )  # (pivot, component, n)
-    n = m.shape[1]
-    quat = candidates[np.argmax(sq, axis=0), :, np.arange(n)]
+    r = rotation.reshape(-1, 9)  # r[:, 3 * i + j] is R_ij of every matrix
+    n = len(r)
+    # Rows 0-3: 4 x^2 - 1, 4 y^2 - 1, 4 z^2 - 1, 4 w^2 - 1 (the largest is the
+    # pivot), then 1 + them; rows 4-9: R_10 + R_01, R_02 + R_20, R_21 + R_12,
+    # R_10 - R_01, R_02 - R_20, R_21 - R_12.
+    k = np.empty((10, n))
+    np.subtract(r[:, 0], r[:, 4], out=k[0])
+    k[0] -= r[:, 8]
+    np.subtract(r[:, 4], r[:, 0], out=k[1])
+    k[1] -= r[:, 8]
+    np.subtract(r[:, 8], r[:, 0], out=k[2])
+    k[2] -= r[:, 4]
+    np.add(r[:, 0], r[:, 4], out=k[3])
+    k[3] += r[:, 8]
+    pivot = np.argmax(k[:4], axis=0)
+    k[:4] += 1.0
+    for row, (a, b) in enumerate(((3, 1), (2, 6), (7, 5)), start=4):
+        np.add(r[:, a], r[:, b], out=k[row])
+        np.subtract(r[:, a], r[:, b], out=k[row + 3])
+    # Row ``pivot`` of the symmetric matrix of those terms is 4 q_pivot q.
+    flat = _PIVOT_ROWS[pivot] * n + np.arange(n)[:, None]
+    quat = np.take(k.reshape(-1), flat)
     quat /= np.sqrt(np.einsum("ij,ij->i", quat, quat))[:, None]
-    return np.asarray(quat, dtype=np.float64).reshape(*rotation.shape[:-2], 4)
+    return quat.reshape(*rotation.shape[:-2], 4)
+
+
+# Which of those ten rows make each pivot's row of the matrix.
+_PIVOT_ROWS = np.array(((0, 4, 5, 9), (4, 1, 6, 8), (5, 6, 2, 7), (9, 8, 7, 3)))
 
 
 def log(q: FloatArray) -> FloatArray:
@@ -125,7 +154,7 @@ def exp(rotvec: FloatArray) -> FloatArray:
 
 def angle_between(a: FloatArray, b: FloatArray) -> FloatArray:
     """Return the geodesic angle between rotations ``a`` and ``b``, [rad] (0 to pi)."""
-    d = multiply(conjugate(a), b)
+    d = inverse_times(a, b)
     return np.asarray(
         2.0 * np.arctan2(np.linalg.norm(d[..., :3], axis=-1), np.abs(d[..., 3])),
         dtype=np.float64,
@@ -141,11 +170,17 @@ def continuous(q: FloatArray, axis: int = -2) -> FloatArray:
     axis : int
         The sequence axis (default the one before the components).
     """
-    arr = np.moveaxis(np.array(q, dtype=np.float64), axis, 0)
-    dots = np.einsum("i...c,i...c->i...", arr[1:], arr[:-1])
-    flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0), axis=0)
-    arr[1:] *= flips[..., None]
-    return np.moveaxis(arr, 0, axis)
+    arr = np.array(q, dtype=np.float64)
+    make_continuous(arr, axis)
+    return arr
+
+
+def make_continuous(q: FloatArray, axis: int = -2) -> None:
+    """Flip signs of ``q`` in place as :func:`continuous` does (``q`` is float64)."""
+    arr = np.moveaxis(q, axis, 0)
+    flip = np.einsum("i...c,i...c->i...", arr[1:], arr[:-1]) < 0.0
+    if flip.any():
+        arr[1:] *= np.cumprod(np.where(flip, -1.0, 1.0), axis=0)[..., None]
 
 
 def resample(q: FloatArray, times: FloatArray, at: FloatArray) -> FloatArray:
@@ -166,7 +201,11 @@ def resample(q: FloatArray, times: FloatArray, at: FloatArray) -> FloatArray:
     """
     j = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
     s = (at - times[j]) / (times[j + 1] - times[j])
-    step = log(multiply(conjugate(q[j]), q[j + 1]))
+    if len(times) <= len(at):
+        # Each segment's step once (the same numbers as per sample).
+        step = log(inverse_times(q[:-1], q[1:]))[j]
+    else:
+        step = log(inverse_times(q[j], q[j + 1]))
     return multiply(q[j], exp(s[:, None] * step))
 
 
@@ -206,8 +245,9 @@ def as_quaternions(x: Any, name: str) -> FloatArray:
             f"{name} must have shape (..., 4) (unit quaternions, scalar-last "
             f"x, y, z, w) or (..., 3, 3) (rotation matrices), got {arr.shape}"
         )
-    _checks.check_finite(arr, name)
     norm = np.linalg.norm(arr, axis=-1)
+    if not np.isfinite(norm).all():  # then so is not some component
+        _checks.check_finite(arr, name)
     bad = np.abs(norm - 1.0) > UNIT_TOLERANCE
     if bad.any():
         where = _index(bad)
@@ -215,7 +255,8 @@ def as_quaternions(x: Any, name: str) -> FloatArray:
             f"{name} must be unit quaternions (x, y, z, w), got norm "
             f"{norm[where]:.9g} at index {where}"
         )
-    return np.asarray(arr / norm[..., None], dtype=np.float64)
+    arr /= norm[..., None]  # a new array (_as_float_array)
+    return arr
 
 
 def _index(mask: npt.NDArray[np.bool_]) -> Any:
