@@ -34,6 +34,9 @@ IntArray = npt.NDArray[np.intp]
 AROUND = 3
 _JUMPS = 6
 _STEPS = 16
+# Planes evaluated at once for the points still stepping (the first few
+# settle most of them).
+_STEP_BLOCKS = (2, _STEPS)
 # Relative slack of the boundary (as tlgc.contains).
 _SLACK = 1e-9
 
@@ -113,8 +116,28 @@ def _reach(model: GeneralizedCylinder, p: Planes) -> FloatArray:
 
 
 def _along(axis: FloatArray, dot: FloatArray, x: FloatArray, j: IntArray) -> FloatArray:
-    """``axis_j . x - dot_j`` for rows ``x`` (3, m) and pairs ``j`` (m,)."""
-    return x[0] * axis[0, j] + x[1] * axis[1, j] + x[2] * axis[2, j] - dot[j]
+    """``axis_j . x - dot_j`` for rows ``x`` (3, m) and pairs ``j`` (m,) or (r, m).
+
+    Evaluated as ``((x_0 a_0 + x_1 a_1) + x_2 a_2) - dot`` (the same numbers
+    for every layout of ``j``), in place on the gathered rows.
+    """
+    out = axis[0].take(j)
+    out *= x[0]
+    term = axis[1].take(j)
+    term *= x[1]
+    out += term
+    term = axis[2].take(j, out=term)
+    term *= x[2]
+    out += term
+    out -= dot.take(j, out=term)
+    return out
+
+
+def _clip(j: IntArray, top: int) -> IntArray:
+    """``j`` clipped to ``[0, top]``, in place."""
+    np.maximum(j, 0, out=j)
+    np.minimum(j, top, out=j)
+    return j
 
 
 def walk(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
@@ -123,54 +146,140 @@ def walk(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
     Where the walk does not settle between two planes the pair it ends on is
     returned (the callers check it).
     """
-    j = np.clip(j, 0, p.top)
-    todo = np.arange(x.shape[1])
-    before = j.copy()
+    return _walk(p, x, j)[0]
+
+
+def _walk(
+    p: Planes, x: FloatArray, j: IntArray
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """:func:`walk`, and the signed distances (m,) to the pair's two planes."""
+    j = _jumps(p, x, _clip(np.array(j, dtype=np.intp), p.top))
+    return _steps(p, x, j)
+
+
+def _jumps(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
+    """Jump each of ``j`` (in place) along the arc length by its signed distance.
+
+    Each point's jumps end where they settle or bounce between two pairs, or
+    after :data:`_JUMPS`; the points still jumping are carried compacted.
+    """
+    top = p.top
+    rows: IntArray | None = None  # of the points still jumping; None: all
+    xt, jt = x, j.copy()
+    before = jt
     for _ in range(_JUMPS):
-        jt = j[todo]
-        f = _along(p.t, p.ct, x[:, todo], jt)
-        target = np.searchsorted(p.u, p.u[jt] + f) - 1
-        nxt = np.clip(target, 0, p.top)
-        j[todo] = nxt
+        f = _along(p.t, p.ct, xt, jt)
+        f += p.u.take(jt)
+        nxt = _clip(np.searchsorted(p.u, f) - 1, top)
+        if rows is None:
+            j[:] = nxt
+        else:
+            j[rows] = nxt
         # Settled, or bouncing between two pairs (the unit steps decide).
-        go = (nxt != jt) & (nxt != before[todo])
-        before[todo] = jt
-        todo = todo[go]
-        if len(todo) == 0:
+        go = np.flatnonzero((nxt != jt) & (nxt != before))
+        if len(go) == 0:
             break
-    todo = np.arange(x.shape[1])
-    before = j.copy()
-    for _ in range(_STEPS):
-        jt = j[todo]
-        xt = x[:, todo]
-        f0 = _along(p.t, p.ct, xt, jt)
-        f1 = _along(p.t, p.ct, xt, jt + 1)
-        move = (f1 > 0.0).astype(np.intp) - (f0 < 0.0).astype(np.intp)
-        move[f0 * f1 <= 0.0] = 0
-        nxt = np.clip(jt + move, 0, p.top)
-        go = (nxt != jt) & (nxt != before[todo])
-        j[todo] = np.where(nxt == before[todo], jt, nxt)
-        before[todo] = jt
-        todo = todo[go]
-        if len(todo) == 0:
-            break
+        rows = go if rows is None else rows[go]
+        xt, before, jt = xt[:, go], jt[go], nxt[go]
     return j
 
 
-def pair_ratio(
-    model: GeneralizedCylinder, p: Planes, x: FloatArray, j: IntArray
-) -> FloatArray:
-    """Ratio (m,) of rows ``x`` (3, m) in pairs ``j``; ``inf`` where not between."""
+def _steps(
+    p: Planes, x: FloatArray, j: IntArray
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Step each of ``j`` (in place) towards the side its point is on.
+
+    At pair ``k`` a point with ``f_k f_{k+1} > 0`` steps up if ``f_{k+1} > 0``
+    and not ``f_k < 0``, down if ``f_k < 0`` and not ``f_{k+1} > 0`` (never
+    past the end pairs), at most :data:`_STEPS` times. A step up leaves
+    ``f > 0`` on the plane it shares with the next pair, a step down ``f < 0``,
+    so a point never turns back, and its next step needs only the sign of
+    ``f`` on the one plane beyond: the steps of the few points that move are
+    decided a block of planes at a time (:data:`_STEP_BLOCKS`). Returns the
+    pairs, and the signed distances to their two planes.
+    """
+    top = p.top
     f0 = _along(p.t, p.ct, x, j)
     f1 = _along(p.t, p.ct, x, j + 1)
+    moving = ~(f0 * f1 <= 0.0)
+    up = moving & (f1 > 0.0) & ~(f0 < 0.0) & (j < top)
+    down = moving & ~(f1 > 0.0) & (f0 < 0.0) & (j > 0)
+    rows = np.flatnonzero(up | down)
+    if len(rows) == 0:
+        return j, f0, f1
+    rising = up[rows]
+    sign = np.where(rising, 1, -1)
+    # After the first step: pair k, and the distance to the plane it shares
+    # with the pair before (k's upper plane after a step down, its lower one
+    # after a step up).
+    k = j[rows] + sign
+    shared = np.where(rising, f1[rows], f0[rows])
+    xt = x[:, rows]
+    done = 1
+    for block in _STEP_BLOCKS:
+        size = min(block, _STEPS + 1 - done)
+        offsets = np.arange(size)[:, None] * sign
+        at = k + offsets  # the pair before each further step
+        # Its plane beyond: k + 1 + i (up), k - i (down).
+        g = _along(p.t, p.ct, xt, _clip(at + rising, top + 1))
+        ok = ~(np.concatenate((shared[None], g[:-1])) * g <= 0.0)
+        ok &= sign * g > 0.0
+        ok &= np.where(rising, at < top, at > 0)
+        ok[size - 1] &= done + size <= _STEPS
+        # Steps taken in the block: up to the first row that fails.
+        taken = np.where(ok.all(axis=0), size, np.argmin(ok, axis=0))
+        stop = np.flatnonzero(taken < size)
+        cols = np.arange(len(k))[stop]
+        t = taken[stop]
+        here = np.where(t > 0, g[np.maximum(t - 1, 0), cols], shared[stop])
+        beyond = g[t, cols]
+        fin = rows[stop]
+        j[fin] = k[stop] + sign[stop] * t
+        f0[fin] = np.where(rising[stop], here, beyond)
+        f1[fin] = np.where(rising[stop], beyond, here)
+        go = np.flatnonzero(taken == size)
+        if len(go) == 0:
+            break
+        done += size
+        rows, rising, sign, xt = rows[go], rising[go], sign[go], xt[:, go]
+        k = k[go] + sign * size
+        shared = g[size - 1, go]
+    return j, f0, f1
+
+
+def pair_ratio(
+    model: GeneralizedCylinder,
+    p: Planes,
+    x: FloatArray,
+    j: IntArray,
+    f: tuple[FloatArray, FloatArray] | None = None,
+) -> FloatArray:
+    """Ratio (m,) of rows ``x`` (3, m) in pairs ``j``; ``inf`` where not between.
+
+    ``f``: the signed distances to the pairs' planes, if known.
+    """
+    f0, f1 = (
+        f
+        if f is not None
+        else (
+            _along(p.t, p.ct, x, j),
+            _along(p.t, p.ct, x, j + 1),
+        )
+    )
     denom = f0 - f1
     s = np.divide(f0, denom, out=np.zeros_like(f0), where=denom != 0.0)
     lx = (1.0 - s) * _along(p.n, p.cn, x, j) + s * _along(p.n, p.cn, x, j + 1)
     ly = (1.0 - s) * _along(p.b, p.cb, x, j) + s * _along(p.b, p.cb, x, j + 1)
-    theta = np.arctan2(ly, lx)
     sections = model.sections
-    rho = (1.0 - s) * sections.radius_at(j, theta)
-    rho += s * sections.radius_at(j + 1, theta)
+    if sections.kind == "circle":
+        # Whatever the angle.
+        rho = (1.0 - s) * sections.radius_at(j, s)
+        rho += s * sections.radius_at(j + 1, s)
+    else:
+        theta = np.arctan2(ly, lx)
+        both = sections.radius_at(np.stack((j, j + 1)), theta)
+        rho = (1.0 - s) * both[0]
+        rho += s * both[1]
     r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + _SLACK))
     return np.where(f0 * f1 <= 0.0, r, np.inf)
 
@@ -188,28 +297,36 @@ def ratios_and_pairs(
     """:func:`ratios`, and the pair (m,) the walk settled on (a hint for later)."""
     p = planes(model)
     x = np.ascontiguousarray(points.T)
-    j = walk(p, x, np.asarray(hint, dtype=np.intp).copy())
-    best = pair_ratio(model, p, x, j)
+    j, f0, f1 = _walk(p, x, hint)
+    best = pair_ratio(model, p, x, j, (f0, f1))
     todo = np.flatnonzero(best > 1.0)
-    for shift in range(-AROUND, AROUND + 1):
-        if shift == 0 or len(todo) == 0:
-            continue
-        jj = np.clip(j[todo] + shift, 0, p.top)
-        xt = x[:, todo]
-        f0 = _along(p.t, p.ct, xt, jj)
-        f1 = _along(p.t, p.ct, xt, jj + 1)
-        hit = np.flatnonzero(f0 * f1 <= 0.0)
-        if len(hit):
-            rows = todo[hit]
-            r = pair_ratio(model, p, x[:, rows], jj[hit])
-            best[rows] = np.minimum(best[rows], r)
-    todo = np.flatnonzero(best > 1.0)
+    if len(todo):
+        best[todo] = np.minimum(best[todo], _around(model, p, x[:, todo], j[todo]))
+        todo = todo[best[todo] > 1.0]
     if len(todo):
         best[todo] = np.minimum(best[todo], _lead_ratio(model, points[todo]))
     todo = np.flatnonzero(~np.isfinite(best))
     if len(todo):
         best[todo] = _any_pair_ratio(model, p, points[todo])
     return best, j
+
+
+def _around(
+    model: GeneralizedCylinder, p: Planes, x: FloatArray, j: IntArray
+) -> FloatArray:
+    """Smallest ratio (m,) of rows ``x`` (3, m) in the pairs within AROUND of ``j``."""
+    shifts = np.array([s for s in range(-AROUND, AROUND + 1) if s != 0])
+    jj = _clip(j + shifts[:, None], p.top)
+    f0 = _along(p.t, p.ct, x, jj)
+    f1 = _along(p.t, p.ct, x, jj + 1)
+    out = np.full(jj.shape, np.inf)
+    hit = np.flatnonzero(f0 * f1 <= 0.0)
+    if len(hit):
+        cols = hit % x.shape[1]
+        jh = jj.ravel()[hit]
+        r = pair_ratio(model, p, x[:, cols], jh, (f0.ravel()[hit], f1.ravel()[hit]))
+        out.ravel()[hit] = r
+    return np.asarray(out.min(axis=0), dtype=np.float64)
 
 
 def _any_pair_ratio(
@@ -228,8 +345,13 @@ def _any_pair_ratio(
     close = np.linalg.norm(points[owner] - p.centres[j], axis=1) <= reach[j]
     owner, j = owner[close], j[close]
     x = np.ascontiguousarray(points[owner].T)
-    r = pair_ratio(model, p, x, j)
-    np.minimum.at(out, owner, r)
+    # Only the pairs whose planes hold a point have a finite ratio.
+    f0 = _along(p.t, p.ct, x, j)
+    f1 = _along(p.t, p.ct, x, j + 1)
+    hit = np.flatnonzero(f0 * f1 <= 0.0)
+    if len(hit):
+        r = pair_ratio(model, p, x[:, hit], j[hit], (f0[hit], f1[hit]))
+        np.minimum.at(out, owner[hit], r)
     return out
 
 
