@@ -19,6 +19,7 @@ run as separate rows (3, m): long contiguous loops.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,41 +35,60 @@ IntArray = npt.NDArray[np.intp]
 AROUND = 3
 _JUMPS = 6
 _STEPS = 16
-# Planes evaluated at once for the points still stepping (the first few
+# The steps of the points still stepping are decided all at once where that
+# evaluates at most _STEP_BLOCK planes, else _FIRST_STEPS at a time (which
 # settle most of them).
-_STEP_BLOCKS = (2, _STEPS)
+_STEP_BLOCK = 32768
+_FIRST_STEPS = 2
 # Relative slack of the boundary (as tlgc.contains).
 _SLACK = 1e-9
+CHUNK = 32768
+# Buckets of the lookup table per section (_position), and the fewest keys
+# worth it.
+_BUCKETS = 8
+_LOOKUP = 4096
 
 
 @dataclass(frozen=True)
 class Planes:
-    """The sections' planes and frames by coordinate rows, for the walk.
+    """The sections' planes and frames as table rows, for the walk.
 
     Attributes
     ----------
-    t, n, b : array, shape (3, n_sections)
-        Tangents, normals and binormals.
-    ct, cn, cb : array, shape (n_sections,)
-        ``t_j . c_j``, ``n_j . c_j``, ``b_j . c_j``, [m].
+    tangent : array, shape (5, n_sections)
+        Rows ``t_x, t_y, t_z, t . c, u``: each section's tangent, the dot of
+        its centre on it, [m], and the arc length of its centre, [m].
+    frame : array, shape (8, n_sections)
+        Rows ``n_x, b_x, n_y, b_y, n_z, b_z, n . c, b . c`` (normals and
+        binormals, the dots of the centres on them, [m]).
     u : array, shape (n_sections,)
         Arc length of each section's centre, [m].
     centres : array, shape (n_sections, 3)
+    inner_u : array, shape (n_sections - 2,)
+        ``u[1:-1]``: its sorted position is the pair of a jump, clipped.
+    bounds : array, shape (n_sections,)
+        ``inner_u`` between ``-inf`` and ``inf``.
+    guess : array of int, shape (n_buckets + 1,)
+        Sorted position in ``bounds`` of the start of each of the
+        ``n_buckets`` equal steps of ``inner_u``'s span (:func:`_position`).
+    lowest, per_bucket : float
+        The span's start, [m], and buckets per metre.
     """
 
-    t: FloatArray
-    n: FloatArray
-    b: FloatArray
-    ct: FloatArray
-    cn: FloatArray
-    cb: FloatArray
+    tangent: FloatArray
+    frame: FloatArray
     u: FloatArray
     centres: FloatArray
+    inner_u: FloatArray
+    bounds: FloatArray
+    guess: IntArray
+    lowest: float
+    per_bucket: float
 
     @property
     def top(self) -> int:
         """The last pair's index."""
-        return len(self.ct) - 2
+        return len(self.u) - 2
 
 
 def planes(model: GeneralizedCylinder) -> Planes:
@@ -79,20 +99,35 @@ def planes(model: GeneralizedCylinder) -> Planes:
     n_sec = model.sections.n_sections
     c = np.ascontiguousarray(model.directrix[:n_sec])
     frames = model.frames[:n_sec]
-    rows = [np.ascontiguousarray(frames[:, :, a].T) for a in range(3)]
+    u = np.ascontiguousarray(model.arc_length[:n_sec], dtype=np.float64)
     dots = [np.einsum("ij,ij->i", c, frames[:, :, a]) for a in range(3)]
+    tangent = np.vstack((frames[:, :, 0].T, dots[0], u))
+    frame = np.vstack(
+        [frames[:, a, b] for a in range(3) for b in (1, 2)] + [dots[1], dots[2]]
+    )
     out = Planes(
-        rows[0],
-        rows[1],
-        rows[2],
-        dots[0],
-        dots[1],
-        dots[2],
-        np.asarray(model.arc_length[:n_sec]),
+        np.ascontiguousarray(tangent),
+        np.ascontiguousarray(frame),
+        u,
         c,
+        *lookup(np.ascontiguousarray(u[1:-1])),
     )
     model._cache["planes"] = out
     return out
+
+
+def lookup(
+    inner_u: FloatArray,
+) -> tuple[FloatArray, FloatArray, IntArray, float, float]:
+    """Return the fields ``inner_u`` to ``per_bucket`` of :class:`Planes`."""
+    n_buckets = _BUCKETS * max(len(inner_u), 1)
+    lowest = float(inner_u[0]) if len(inner_u) else 0.0
+    span = float(inner_u[-1]) - lowest if len(inner_u) else 0.0
+    per_bucket = n_buckets / span if span > 0.0 else 0.0
+    edges = lowest + np.arange(n_buckets + 1) * (span / n_buckets)
+    bounds = np.concatenate(([-np.inf], inner_u, [np.inf]))
+    guess = np.searchsorted(inner_u, edges) + 1
+    return inner_u, bounds, guess, lowest, per_bucket
 
 
 def _reach(model: GeneralizedCylinder, p: Planes) -> FloatArray:
@@ -115,21 +150,24 @@ def _reach(model: GeneralizedCylinder, p: Planes) -> FloatArray:
     return np.asarray(reach, dtype=np.float64)
 
 
-def _along(axis: FloatArray, dot: FloatArray, x: FloatArray, j: IntArray) -> FloatArray:
-    """``axis_j . x - dot_j`` for rows ``x`` (3, m) and pairs ``j`` (m,) or (r, m).
+def _along(p: Planes, x: FloatArray, j: IntArray) -> FloatArray:
+    """``t_j . x - t_j . c_j`` for rows ``x`` (3, m) and pairs ``j`` (m,) or (r, m).
 
-    Evaluated as ``((x_0 a_0 + x_1 a_1) + x_2 a_2) - dot`` (the same numbers
-    for every layout of ``j``), in place on the gathered rows.
+    Evaluated as ``((x_0 t_0 + x_1 t_1) + x_2 t_2) - t . c`` (the same numbers
+    for every layout of ``j``), in place on one gather of the table.
     """
-    out = axis[0].take(j)
-    out *= x[0]
-    term = axis[1].take(j)
-    term *= x[1]
-    out += term
-    term = axis[2].take(j, out=term)
-    term *= x[2]
-    out += term
-    out -= dot.take(j, out=term)
+    g = p.tangent[:4].take(j, axis=1)
+    return _dot_rows(g, x, j.ndim)
+
+
+def _dot_rows(g: FloatArray, x: FloatArray, ndim: int) -> FloatArray:
+    """``((g_0 x_0 + g_1 x_1) + g_2 x_2) - g_3`` of gathered rows ``g``, in place."""
+    xs = x.reshape((3,) + (1,) * (ndim - 1) + x.shape[1:])
+    g[:3] *= xs
+    out = g[0]
+    out += g[1]
+    out += g[2]
+    out -= g[3]
     return out
 
 
@@ -161,16 +199,18 @@ def _jumps(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
     """Jump each of ``j`` (in place) along the arc length by its signed distance.
 
     Each point's jumps end where they settle or bounce between two pairs, or
-    after :data:`_JUMPS`; the points still jumping are carried compacted.
+    after :data:`_JUMPS`; the points still jumping are carried compacted. The
+    pair a jump lands on, ``u_j + f`` sorted into ``u`` less one and clipped to
+    the pairs, is its sorted position in ``u[1:-1]``.
     """
-    top = p.top
     rows: IntArray | None = None  # of the points still jumping; None: all
     xt, jt = x, j.copy()
     before = jt
     for _ in range(_JUMPS):
-        f = _along(p.t, p.ct, xt, jt)
-        f += p.u.take(jt)
-        nxt = _clip(np.searchsorted(p.u, f) - 1, top)
+        g = p.tangent.take(jt, axis=1)
+        f = _dot_rows(g, xt, 1)
+        f += g[4]
+        nxt = _position(p, f)
         if rows is None:
             j[:] = nxt
         else:
@@ -179,9 +219,34 @@ def _jumps(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
         go = np.flatnonzero((nxt != jt) & (nxt != before))
         if len(go) == 0:
             break
-        rows = go if rows is None else rows[go]
-        xt, before, jt = xt[:, go], jt[go], nxt[go]
+        rows = go if rows is None else rows.take(go)
+        xt, before, jt = xt.take(go, axis=1), jt.take(go), nxt.take(go)
     return j
+
+
+def _position(p: Planes, key: FloatArray) -> IntArray:
+    """``np.searchsorted(p.inner_u, key)``, by a table's guess for many keys.
+
+    The guess, the position of the start of the key's bucket, is moved up
+    once; where that does not put the key between its neighbours in
+    ``bounds`` (``inner_u`` is not spread evenly enough there, or the key is
+    not a number) it is searched for.
+    """
+    if len(key) < _LOOKUP:
+        return np.searchsorted(p.inner_u, key)
+    b = key - p.lowest
+    b *= p.per_bucket
+    np.fmax(b, 0.0, out=b)
+    np.fmin(b, len(p.guess) - 1, out=b)
+    e = p.guess.take(b.astype(np.intp))
+    e += p.bounds.take(e) < key
+    ok = p.bounds.take(e) >= key
+    ok &= p.bounds.take(e - 1) < key
+    e -= 1
+    if not ok.all():
+        bad = np.flatnonzero(~ok)
+        e[bad] = np.searchsorted(p.inner_u, key[bad])
+    return e
 
 
 def _steps(
@@ -195,12 +260,11 @@ def _steps(
     ``f > 0`` on the plane it shares with the next pair, a step down ``f < 0``,
     so a point never turns back, and its next step needs only the sign of
     ``f`` on the one plane beyond: the steps of the few points that move are
-    decided a block of planes at a time (:data:`_STEP_BLOCKS`). Returns the
-    pairs, and the signed distances to their two planes.
+    decided a block of planes at a time. Returns the pairs, and the signed
+    distances to their two planes.
     """
     top = p.top
-    f0 = _along(p.t, p.ct, x, j)
-    f1 = _along(p.t, p.ct, x, j + 1)
+    f0, f1 = _along(p, x, np.stack((j, j + 1)))
     moving = ~(f0 * f1 <= 0.0)
     up = moving & (f1 > 0.0) & ~(f0 < 0.0) & (j < top)
     down = moving & ~(f1 > 0.0) & (f0 < 0.0) & (j > 0)
@@ -214,14 +278,16 @@ def _steps(
     # after a step up).
     k = j[rows] + sign
     shared = np.where(rising, f1[rows], f0[rows])
-    xt = x[:, rows]
+    xt = x.take(rows, axis=1)
     done = 1
-    for block in _STEP_BLOCKS:
-        size = min(block, _STEPS + 1 - done)
+    while True:
+        size = _STEPS + 1 - done
+        if len(rows) * size > _STEP_BLOCK:
+            size = min(size, _FIRST_STEPS)
         offsets = np.arange(size)[:, None] * sign
         at = k + offsets  # the pair before each further step
         # Its plane beyond: k + 1 + i (up), k - i (down).
-        g = _along(p.t, p.ct, xt, _clip(at + rising, top + 1))
+        g = _along(p, xt, _clip(at + rising, top + 1))
         ok = ~(np.concatenate((shared[None], g[:-1])) * g <= 0.0)
         ok &= sign * g > 0.0
         ok &= np.where(rising, at < top, at > 0)
@@ -229,22 +295,21 @@ def _steps(
         # Steps taken in the block: up to the first row that fails.
         taken = np.where(ok.all(axis=0), size, np.argmin(ok, axis=0))
         stop = np.flatnonzero(taken < size)
-        cols = np.arange(len(k))[stop]
         t = taken[stop]
-        here = np.where(t > 0, g[np.maximum(t - 1, 0), cols], shared[stop])
-        beyond = g[t, cols]
+        here = np.where(t > 0, g[np.maximum(t - 1, 0), stop], shared[stop])
+        beyond = g[t, stop]
         fin = rows[stop]
         j[fin] = k[stop] + sign[stop] * t
         f0[fin] = np.where(rising[stop], here, beyond)
         f1[fin] = np.where(rising[stop], beyond, here)
         go = np.flatnonzero(taken == size)
         if len(go) == 0:
-            break
+            return j, f0, f1
         done += size
-        rows, rising, sign, xt = rows[go], rising[go], sign[go], xt[:, go]
+        rows, rising, sign = rows.take(go), rising.take(go), sign.take(go)
+        xt = xt.take(go, axis=1)
         k = k[go] + sign * size
         shared = g[size - 1, go]
-    return j, f0, f1
 
 
 def pair_ratio(
@@ -258,28 +323,27 @@ def pair_ratio(
 
     ``f``: the signed distances to the pairs' planes, if known.
     """
-    f0, f1 = (
-        f
-        if f is not None
-        else (
-            _along(p.t, p.ct, x, j),
-            _along(p.t, p.ct, x, j + 1),
-        )
-    )
+    both = np.stack((j, j + 1))
+    f0, f1 = f if f is not None else _along(p, x, both)
     denom = f0 - f1
     s = np.divide(f0, denom, out=np.zeros_like(f0), where=denom != 0.0)
-    lx = (1.0 - s) * _along(p.n, p.cn, x, j) + s * _along(p.n, p.cn, x, j + 1)
-    ly = (1.0 - s) * _along(p.b, p.cb, x, j) + s * _along(p.b, p.cb, x, j + 1)
+    # Local coordinates on both planes: rows (n, b), columns (j, j + 1).
+    g = p.frame.take(both, axis=1)
+    terms = g[:6].reshape(3, 2, 2, -1)
+    terms *= x[:, None, None, :]
+    local = terms[0]
+    local += terms[1]
+    local += terms[2]
+    local -= g[6:]
+    lx = (1.0 - s) * local[0, 0] + s * local[0, 1]
+    ly = (1.0 - s) * local[1, 0] + s * local[1, 1]
     sections = model.sections
     if sections.kind == "circle":
-        # Whatever the angle.
-        rho = (1.0 - s) * sections.radius_at(j, s)
-        rho += s * sections.radius_at(j + 1, s)
+        rho_ends = sections.radius_at(both, s)  # whatever the angle
     else:
-        theta = np.arctan2(ly, lx)
-        both = sections.radius_at(np.stack((j, j + 1)), theta)
-        rho = (1.0 - s) * both[0]
-        rho += s * both[1]
+        rho_ends = sections.radius_at(both, np.arctan2(ly, lx))
+    rho = (1.0 - s) * rho_ends[0]
+    rho += s * rho_ends[1]
     r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + _SLACK))
     return np.where(f0 * f1 <= 0.0, r, np.inf)
 
@@ -296,18 +360,35 @@ def ratios_and_pairs(
 ) -> tuple[FloatArray, IntArray]:
     """:func:`ratios`, and the pair (m,) the walk settled on (a hint for later)."""
     p = planes(model)
-    x = np.ascontiguousarray(points.T)
-    j, f0, f1 = _walk(p, x, hint)
-    best = pair_ratio(model, p, x, j, (f0, f1))
+    hint = np.asarray(hint)
+    best = np.empty(len(points))
+    j = np.empty(len(points), dtype=np.intp)
+    # Blocks whose temporaries stay in the cache; the rest for all points at
+    # once (the lead-in's product is not the same to the bit for any length).
+    for lo in range(0, len(points), CHUNK):
+        hi = lo + CHUNK
+        best[lo:hi], j[lo:hi] = _near_ratio(model, p, points[lo:hi], hint[lo:hi])
     todo = np.flatnonzero(best > 1.0)
-    if len(todo):
-        best[todo] = np.minimum(best[todo], _around(model, p, x[:, todo], j[todo]))
-        todo = todo[best[todo] > 1.0]
     if len(todo):
         best[todo] = np.minimum(best[todo], _lead_ratio(model, points[todo]))
     todo = np.flatnonzero(~np.isfinite(best))
     if len(todo):
         best[todo] = _any_pair_ratio(model, p, points[todo])
+    return best, j
+
+
+def _near_ratio(
+    model: GeneralizedCylinder, p: Planes, points: FloatArray, hint: IntArray
+) -> tuple[FloatArray, IntArray]:
+    """Smallest ratio (m,) in the pair walked to and the pairs around it; the pair."""
+    x = np.ascontiguousarray(points.T)
+    j, f0, f1 = _walk(p, x, hint)
+    best = pair_ratio(model, p, x, j, (f0, f1))
+    todo = np.flatnonzero(best > 1.0)
+    if len(todo):
+        best[todo] = np.minimum(
+            best[todo], _around(model, p, x.take(todo, axis=1), j[todo])
+        )
     return best, j
 
 
@@ -317,14 +398,15 @@ def _around(
     """Smallest ratio (m,) of rows ``x`` (3, m) in the pairs within AROUND of ``j``."""
     shifts = np.array([s for s in range(-AROUND, AROUND + 1) if s != 0])
     jj = _clip(j + shifts[:, None], p.top)
-    f0 = _along(p.t, p.ct, x, jj)
-    f1 = _along(p.t, p.ct, x, jj + 1)
+    f0, f1 = _along(p, x, np.stack((jj, jj + 1)))
     out = np.full(jj.shape, np.inf)
     hit = np.flatnonzero(f0 * f1 <= 0.0)
     if len(hit):
         cols = hit % x.shape[1]
         jh = jj.ravel()[hit]
-        r = pair_ratio(model, p, x[:, cols], jh, (f0.ravel()[hit], f1.ravel()[hit]))
+        r = pair_ratio(
+            model, p, x.take(cols, axis=1), jh, (f0.ravel()[hit], f1.ravel()[hit])
+        )
         out.ravel()[hit] = r
     return np.asarray(out.min(axis=0), dtype=np.float64)
 
@@ -334,24 +416,30 @@ def _any_pair_ratio(
 ) -> FloatArray:
     """Smallest ratio (m,) over every pair within reach of each point (few points)."""
     reach = _reach(model, p)
-    tree = cKDTree(p.centres[:-1])
+    tree = model._cache.get("pair_tree")
+    if not isinstance(tree, cKDTree):
+        tree = model._cache["pair_tree"] = cKDTree(p.centres[:-1])
     found = tree.query_ball_point(points, r=float(reach.max()))
-    counts = np.array([len(f) for f in found], dtype=np.intp)
+    counts = np.fromiter(map(len, found), dtype=np.intp, count=len(found))
     out = np.full(len(points), np.inf)
-    if counts.sum() == 0:
+    total = int(counts.sum())
+    if total == 0:
         return out
     owner = np.repeat(np.arange(len(points)), counts)
-    j = np.concatenate([np.asarray(f, dtype=np.intp) for f in found])
-    close = np.linalg.norm(points[owner] - p.centres[j], axis=1) <= reach[j]
-    owner, j = owner[close], j[close]
-    x = np.ascontiguousarray(points[owner].T)
-    # Only the pairs whose planes hold a point have a finite ratio.
-    f0 = _along(p.t, p.ct, x, j)
-    f1 = _along(p.t, p.ct, x, j + 1)
+    j = np.fromiter(itertools.chain.from_iterable(found), dtype=np.intp, count=total)
+    # Only pairs whose planes hold the point have a finite ratio; test those
+    # first (the same pairs as the distance test first).
+    x = points.T.take(owner, axis=1)
+    f0, f1 = _along(p, x, np.stack((j, j + 1)))
     hit = np.flatnonzero(f0 * f1 <= 0.0)
-    if len(hit):
-        r = pair_ratio(model, p, x[:, hit], j[hit], (f0[hit], f1[hit]))
-        np.minimum.at(out, owner[hit], r)
+    owner, j, f0, f1 = owner[hit], j[hit], f0[hit], f1[hit]
+    close = np.flatnonzero(
+        np.linalg.norm(points[owner] - p.centres[j], axis=1) <= reach[j]
+    )
+    if len(close):
+        x = points.T.take(owner[close], axis=1)
+        r = pair_ratio(model, p, x, j[close], (f0[close], f1[close]))
+        np.minimum.at(out, owner[close], r)
     return out
 
 
