@@ -15,6 +15,15 @@ of it are tried too (where the sections fold over each other, another pair
 may hold the point); where no pair near it holds the point, every pair whose
 centre is within reach (as :func:`tlgc.contains` chooses them). Coordinates
 run as separate rows (3, m): long contiguous loops.
+
+Every signed distance is evaluated as ``((x_0 t_0 + x_1 t_1) + x_2 t_2) - t . c``
+elementwise, whatever the layout, so the walk and the pairs' ratios do not
+depend on how the points are grouped: they run in blocks of :data:`CHUNK`
+points (temporaries that stay in the cache), the few points still jumping or
+stepping are carried compacted, and the unit steps of a point are decided
+from the signs of its distances to the planes beyond (:func:`_steps`). The
+lead-in's ratios (a matrix product) and the search over every pair in reach
+run once for all the points that need them.
 """
 
 from __future__ import annotations
@@ -42,11 +51,12 @@ _STEP_BLOCK = 32768
 _FIRST_STEPS = 2
 # Relative slack of the boundary (as tlgc.contains).
 _SLACK = 1e-9
+#: Points walked at once.
 CHUNK = 32768
 # Buckets of the lookup table per section (_position), and the fewest keys
 # worth it.
 _BUCKETS = 8
-_LOOKUP = 4096
+_LOOKUP = 2048
 
 
 @dataclass(frozen=True)
