@@ -92,24 +92,6 @@ def exit_points(
     return exit_, reach, q_inside
 
 
-def first_inside(
-    model: GeneralizedCylinder, origin: FloatArray, target: FloatArray
-) -> FloatArray:
-    """Points (k, 2) of the segments from ``origin`` (outside) to ``target`` (inside).
-
-    Each is the boundary crossing found by bisection on the section itself,
-    from its inside end: inside, within round-off of the crossing.
-    """
-    lo, hi = np.zeros(len(origin)), np.ones(len(origin))
-    span = target - origin
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        inside = _excess(model, origin + mid[:, None] * span) < 0.0
-        hi = np.where(inside, mid, hi)
-        lo = np.where(inside, lo, mid)
-    return np.asarray(origin + hi[:, None] * span, dtype=np.float64)
-
-
 def inside(model: GeneralizedCylinder, x: FloatArray) -> BoolArray:
     """Whether points (k, 2) of the first plane lie inside the first section."""
     return np.asarray(_excess(model, x) < 0.0, dtype=np.bool_)

@@ -269,9 +269,10 @@ def _anchor_inside(
     """Move ``p_H`` into the first section where ``H_2`` sticks out of it.
 
     For a start inside the section whose nearest point ``p_H`` of ``H_2`` is
-    not, the anchor becomes the first point inside the section on the segment
-    from ``p_H`` to the starts' centroid (inside ``H_2``, which is convex, when
-    the centroid is inside the section): the start then lies between the
+    not, the anchor becomes where the ray from the starts' centroid (inside
+    ``H_2``, which is convex, when the centroid is inside the section) through
+    ``p_H`` leaves the section (:func:`tlgc._section_exit.exit_points`, from
+    inside): the start then lies between the
     anchor and the section's boundary, as every other start outside ``H_2``
     does, and the anchor moves continuously with it. ``nearest``, ``weights``
     and ``gap`` are updated in place at those ``rows``.
@@ -286,8 +287,8 @@ def _anchor_inside(
     )
     if len(fix) == 0:
         return
-    target = np.broadcast_to(centre, (len(fix), 2))
-    anchor = _section_exit.first_inside(model, p[fix], target)
+    origin = np.broadcast_to(centre, (len(fix), 2))
+    anchor = _section_exit.exit_points(model, origin, p[fix])[0]
     at = rows[fix]
     nearest[at] = anchor
     weights[at] = _coordinates(hull, local[fix, 0], anchor)

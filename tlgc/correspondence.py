@@ -39,8 +39,8 @@ demonstrations' crossings with a margin): with ``q = (1 - beta) p_H + beta g``
 the boundary point ``g`` (ratio 1) with the same strategy and schedule. It is
 continuous across the edge of ``H_2`` (``beta = 0``) and reaches the paper's
 boundary path on the section's boundary (``beta = 1``). Where ``p_H`` itself
-lies outside the section (``H_2`` sticks out of it), the anchor is the first
-point inside the section on the way from ``p_H`` to the starts' centroid
+lies outside the section (``H_2`` sticks out of it), the anchor is where the
+ray from the starts' centroid through ``p_H`` leaves the section
 (:func:`tlgc.barycentric.start_weights`), so every start inside the section is
 reproduced from where it is. A start outside both the section and ``H_2`` is
 refused, or clamped (``outside="clamp"``) onto ``g`` (or onto ``p_H`` where
