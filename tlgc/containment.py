@@ -24,7 +24,11 @@ returned unchanged (bit for bit). The start (``i = 0``) never moves. A point's
 ratio need not be proportional to its offset (its section plane turns as it
 moves), so the check is repeated: the target starts at ``1 - MARGIN``, its
 distance from the boundary doubles each round, and the last of :data:`ROUNDS`
-rounds puts the points still outside on the directrix (ratio 0).
+rounds puts the points still outside on the directrix (ratio 0). The envelope
+of that round can draw a neighbour out (a radial draw about ``c_i`` need not
+stay inside where the point's section planes are not those of ``c_i``): the
+last round is repeated up to ``_EXTRA`` times, and a point still outside then
+is put on the directrix alone. Only the samples a round moves change.
 """
 
 from __future__ import annotations
@@ -44,37 +48,45 @@ FloatArray = npt.NDArray[np.float64]
 MARGIN = 0.01
 #: Shrinks of a path that still leaves; the last one is onto the directrix.
 ROUNDS = 6
+# Rounds after the last that again put the points still outside on the
+# directrix (a neighbour's envelope can draw a point out).
+_EXTRA = 4
 
 
 def keep_inside(model: GeneralizedCylinder, paths: FloatArray) -> FloatArray:
     """Return ``paths`` (k, K, 3), each drawn into the cylinder where it leaves it.
 
-    Rows that stay inside are not touched; the others are changed in place.
+    Rows that stay inside are not touched; the others are changed in place,
+    only at the samples the draw moves.
     """
     k, n_points, _ = paths.shape
     rows = np.arange(k)
-    hint = np.arange(1, n_points)
+    if k == 0 or n_points < 2:
+        return paths
     width = smoothing_half_width(model.n_points)
-    centre = model.directrix[1:n_points]
-    for round_ in range(ROUNDS + 1):
-        body = paths[rows, 1:]
+    hint = np.arange(1, n_points)
+    for round_ in range(ROUNDS + _EXTRA + 1):
         ratio = _section_ratio.ratios(
-            model, body.reshape(-1, 3), np.tile(hint, len(rows))
+            model, paths[rows, 1:].reshape(-1, 3), np.tile(hint, len(rows))
         ).reshape(len(rows), n_points - 1)
         out = ratio > 1.0
         leaving = np.flatnonzero(out.any(axis=1))
-        if len(leaving) == 0 or round_ == ROUNDS:
+        if len(leaving) == 0:
             break
-        rows, ratio, out, body = (
-            rows[leaving],
-            ratio[leaving],
-            out[leaving],
-            body[leaving],
-        )
-        last = round_ == ROUNDS - 1
-        target = 0.0 if last else max(1.0 - MARGIN * 2.0**round_, 0.0)
-        deficit = np.zeros_like(ratio)
-        deficit[out] = 1.0 - target / ratio[out]
+        rows, ratio, out = rows[leaving], ratio[leaving], out[leaving]
+        if round_ == ROUNDS + _EXTRA:
+            # Drawn out again and again by their neighbours' envelopes: onto
+            # the directrix, these points alone.
+            row, col = np.nonzero(out)
+            paths[rows[row], col + 1] = model.directrix[col + 1]
+            break
+        target = 0.0 if round_ >= ROUNDS - 1 else 1.0 - MARGIN * 2.0**round_
+        deficit = np.zeros((len(rows), n_points))
+        deficit[:, 1:] = np.where(out, 1.0 - target / np.where(out, ratio, 1.0), 0.0)
         keep = 1.0 - np.minimum(upper_envelope(deficit.T, width).T, 1.0)
-        paths[rows, 1:] = centre + keep[..., None] * (body - centre)
+        keep[:, 0] = 1.0
+        moved = np.flatnonzero((keep < 1.0).any(axis=0))
+        centre = model.directrix[moved]
+        part = paths[rows[:, None], moved]
+        paths[rows[:, None], moved] = centre + keep[:, moved, None] * (part - centre)
     return paths

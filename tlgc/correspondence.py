@@ -46,8 +46,8 @@ reproduced from where it is. A start outside both the section and ``H_2`` is
 refused, or clamped (``outside="clamp"``) onto ``g`` (or onto ``p_H`` where
 ``H_2`` sticks out of the section). Such a mixed path, and the join from a
 start at a depth the hull does not span, are not held inside the cylinder by
-the blend factors: :func:`tlgc.containment.keep_inside` draws them in where
-they would leave (``off_hull`` of :func:`demo_paths`).
+the blend factors: :func:`hold_inside` draws them in where they would leave
+(``off_hull`` of :func:`demo_paths`), with or without obstacles.
 """
 
 from __future__ import annotations
@@ -59,11 +59,18 @@ import numpy.typing as npt
 
 from tlgc import barycentric, blend_factors
 from tlgc.blend_factors import Factors
+from tlgc.containment import keep_inside
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 from tlgc.polar import Outside, Strategy, points_from_ratios, schedule
 
-__all__ = ["CORRESPONDENCES", "Correspondence", "demo_paths", "shrink"]
+__all__ = [
+    "CORRESPONDENCES",
+    "Correspondence",
+    "demo_paths",
+    "hold_inside",
+    "shrink",
+]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -199,6 +206,20 @@ def demo_paths(
     offset = np.linalg.norm(blended - starts, axis=1)
     scale = barycentric.start_hull(model).scale
     return paths, starts, (beta > 0.0) | (offset > _BETA_SLACK * scale)
+
+
+def hold_inside(
+    model: GeneralizedCylinder, paths: FloatArray, off_hull: BoolArray
+) -> FloatArray:
+    """Draw the ``off_hull`` paths of (k, n_points, 3) in where they leave, in place.
+
+    Only those may leave the cylinder (:func:`demo_paths`);
+    :func:`tlgc.containment.keep_inside` brings them back.
+    """
+    rows = np.flatnonzero(off_hull)
+    if len(rows):
+        paths[rows] = keep_inside(model, paths[rows])
+    return paths
 
 
 def _blend(

@@ -58,7 +58,7 @@ import numpy.typing as npt
 
 from tlgc import frames
 from tlgc.approach import check_depths, join_start
-from tlgc.correspondence import Correspondence, demo_paths
+from tlgc.correspondence import Correspondence, demo_paths, hold_inside
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import NoFeasibleReproduction
 from tlgc.generalize import deform_model, untrimmed_directrix
@@ -286,8 +286,11 @@ def avoid(
         current: GeneralizedCylinder, at: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         if correspondence == "demos":
-            paths, at, _ = demo_paths(current, at, strategy, eta_f, gamma, outside)
-            return paths, at
+            paths, at, off_hull = demo_paths(
+                current, at, strategy, eta_f, gamma, outside
+            )
+            paths = join_start(current, paths, at, in_place=True)
+            return hold_inside(current, paths, off_hull), at
         coords = start_coordinates(current, at, outside)
         eta = ratios(current, coords.eta0, strategy, eta_f, gamma)
         t0 = current.frames[0, :, 0]

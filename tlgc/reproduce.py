@@ -34,14 +34,18 @@ import numpy.typing as npt
 from tlgc import _checks, reference
 from tlgc._inputs import as_point_batch
 from tlgc.approach import check_depths, join_start
-from tlgc.containment import keep_inside
 from tlgc.corrections import (
     Correction,
     apply_corrections,
     apply_orientation_corrections,
     as_corrections,
 )
-from tlgc.correspondence import CORRESPONDENCES, Correspondence, demo_paths
+from tlgc.correspondence import (
+    CORRESPONDENCES,
+    Correspondence,
+    demo_paths,
+    hold_inside,
+)
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 from tlgc.obstacles import AVOIDANCE, Avoidance, avoid, check_clear
@@ -252,10 +256,7 @@ def reproduce_unobstructed(
             model, starts, strategy, eta_f, gamma, outside
         )
         out = join_start(model, out, starts, in_place=True)
-        rows = np.flatnonzero(off_hull)
-        if len(rows):
-            out[rows] = keep_inside(model, out[rows])
-        return out
+        return hold_inside(model, out, off_hull)
     coords = start_coordinates(model, starts, outside)
     eta = ratios(model, coords.eta0, strategy, eta_f, gamma)
     out = points_from_radii(model, coords.theta, eta, coords.rho)

@@ -7,6 +7,7 @@ import pytest
 from conftest import needs_paper_data
 
 import tlgc
+from tlgc import blend_factors
 from tlgc.blend_factors import factors
 from tlgc.containment import keep_inside
 from tlgc.polar import points_from_radii, ratios, start_coordinates
@@ -143,6 +144,23 @@ def test_keep_inside_draws_a_leaving_path_in_and_keeps_its_start(
     width = 2 * tlgc.fit.smoothing_half_width(model.n_points) + 1
     far[max(middle.start - width, 0) : middle.stop + width] = False
     np.testing.assert_array_equal(kept[0, far], pushed[0, far])
+
+
+@needs_paper_data
+def test_keep_inside_holds_a_path_whose_neighbours_its_draw_pushes_out() -> None:
+    # reaching1's spline cylinder folds where the demos lie far apart in phase:
+    # there the radial draw of the last round pushed a neighbour of this
+    # near-demo blend (only pulled, not squeezed) out of the cylinder.
+    demos, trim = tlgc.data.load_paper_dataset("reaching1")
+    model = tlgc.encode(demos, cross_section="spline", trim=trim)
+    w = np.array([0.0, 0.98, 0.0, 0.02])
+    scale = blend_factors.concentration(w) ** factors(model).pull[:, None]
+    c = model.directrix
+    path = (c + scale * (np.einsum("j,jkd->kd", w, model.trimmed_demos) - c))[None]
+    assert not _inside(model, path).all()
+    kept = keep_inside(model, path.copy())
+    assert _inside(model, kept).all()
+    np.testing.assert_array_equal(kept[:, 0], path[:, 0])
 
 
 def test_the_weights_are_convex_blends_of_the_demos_at_each_index(
@@ -328,6 +346,20 @@ def test_obstacles_with_both_methods_are_cleared(
         assert gap.min() >= -1e-9 * sphere.radius
     clear = tlgc.Sphere(model.directrix[70] + 10.0, 0.01)
     np.testing.assert_array_equal(reproduce(model, start, obstacles=[clear]), base)
+
+
+def test_starts_off_the_hull_past_an_obstacle_they_miss_are_held_inside_too(
+    model: tlgc.GeneralizedCylinder,
+) -> None:
+    # Starts over the whole first section: their paths are drawn in where they
+    # would leave, with obstacles as without (the same paths when none is hit).
+    starts = tlgc.sample_starts(model, 40, np.random.default_rng(2))
+    base = reproduce(model, starts)
+    clear = tlgc.Sphere(model.directrix[70] + 10.0, 0.01)
+    for avoidance in ("ratio", "deform"):
+        got = reproduce(model, starts, obstacles=[clear], avoidance=avoidance)
+        np.testing.assert_array_equal(got, base)
+    assert _inside(model, base).all()
 
 
 def test_generalized_models_and_corrections_work_with_the_demos(
