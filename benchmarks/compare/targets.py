@@ -115,34 +115,74 @@ def _row(results: Sequence[MethodResult], name: str) -> MethodResult | None:
 def targets_table(
     results: Sequence[SetResult], checks: Sequence[dict[str, dict[str, float]]]
 ) -> str:
-    """The targets of ``"demos"`` per set and section (rows of :data:`HEADER`)."""
-    rows = []
+    """The targets of ``"demos"`` per set and section (rows of :data:`HEADER`).
+
+    Then, per section, the mean over the real sets (the worst start error).
+    """
+    rows, real = [], []
     for res, check in zip(results, checks, strict=True):
-        spread = res.as_json()["demo_spread"]
-        promp = _row(res.results, PROMP)
         for section in ("circle", "ellipse", "spline"):
-            fixed = _row(res.results, f"TLGC {section} fixed demos")
-            conv = _row(res.results, f"TLGC {section} convergent demos")
-            if fixed is None or conv is None:
-                continue
-            f, c = fixed.metrics, conv.metrics
-            missing = {"hull": float("nan"), "section": float("nan")}
-            in_f = check.get(fixed.method, missing)
-            in_c = check.get(conv.method, missing)
-            start_err = max(f["max_start_error"], c["max_start_error"])  # type: ignore[type-var]
-            rows.append(
-                (
-                    res.demo_set.name,
-                    section,
-                    f"{100 * f['inside']:.1f}",  # type: ignore[operator]
-                    f"{100 * in_f['hull']:.2f} / {100 * in_c['hull']:.2f}",
-                    f"{100 * in_f['section']:.2f} / {100 * in_c['section']:.2f}",
-                    f"{f['spread_ratio']:.3f}",
-                    f"{promp.metrics['spread_ratio']:.3f}" if promp else "not run",
-                    f"{res.blend_spread:.3f}",
-                    f"{100 * f['own_deviation'] / spread:.2f}",  # type: ignore[operator]
-                    f"{start_err:.1e}",
-                    f"{100 * c['end_error'] / spread:.3f}",  # type: ignore[operator]
-                )
-            )
+            values = _values(res, check, section)
+            if values is not None:
+                rows.append((res.demo_set.name, section, *_cells(values)))
+                if res.demo_set.kind == "real":
+                    real.append((section, values))
+    for section in ("circle", "ellipse", "spline"):
+        group = np.array([v for sec, v in real if sec == section])
+        if len(group) > 1:
+            mean = group.mean(axis=0)
+            mean[_START_ERROR] = group[:, _START_ERROR].max()
+            rows.append((f"mean of {len(group)} real sets", section, *_cells(mean)))
     return table(HEADER, rows)
+
+
+# Position of the start error among _values' numbers.
+_START_ERROR = 10
+
+
+def _values(
+    res: SetResult, check: dict[str, dict[str, float]], section: str
+) -> FloatArray | None:
+    """The numbers of one row: fractions, spreads, errors in % of the spread, [m]."""
+    fixed = _row(res.results, f"TLGC {section} fixed demos")
+    conv = _row(res.results, f"TLGC {section} convergent demos")
+    if fixed is None or conv is None:
+        return None
+    f, c = fixed.metrics, conv.metrics
+    spread = float(res.as_json()["demo_spread"])  # type: ignore[arg-type]
+    promp = _row(res.results, PROMP)
+    missing = {"hull": float("nan"), "section": float("nan")}
+    in_f = check.get(fixed.method, missing)
+    in_c = check.get(conv.method, missing)
+    return np.array(
+        [
+            100 * f["inside"],  # type: ignore[operator]
+            100 * in_f["hull"],
+            100 * in_c["hull"],
+            100 * in_f["section"],
+            100 * in_c["section"],
+            f["spread_ratio"],
+            promp.metrics["spread_ratio"] if promp else float("nan"),
+            res.blend_spread,
+            100 * f["own_deviation"] / spread,  # type: ignore[operator]
+            100 * c["end_error"] / spread,  # type: ignore[operator]
+            max(f["max_start_error"], c["max_start_error"]),  # type: ignore[type-var]
+        ],
+        dtype=np.float64,
+    )
+
+
+def _cells(v: FloatArray) -> tuple[str, ...]:
+    """The cells of :data:`HEADER` after the set and the section."""
+    promp = "not run" if np.isnan(v[6]) else f"{v[6]:.3f}"
+    return (
+        f"{v[0]:.1f}",
+        f"{v[1]:.2f} / {v[2]:.2f}",
+        f"{v[3]:.2f} / {v[4]:.2f}",
+        f"{v[5]:.3f}",
+        promp,
+        f"{v[7]:.3f}",
+        f"{v[8]:.2f}",
+        f"{v[_START_ERROR]:.1e}",
+        f"{v[9]:.3f}",
+    )

@@ -17,6 +17,8 @@ import tlgc
 from benchmarks.compare.datasets import DemoSet
 from benchmarks.compare.geometric_space import geometric_space
 from benchmarks.compare.methods import tlgc_method
+from benchmarks.compare.quality import run_set
+from benchmarks.compare.targets import hull_check, targets_table
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "benchmarks" / "results" / "compare.md"
@@ -87,3 +89,29 @@ def test_readme_comparison_tables_are_the_committed_reports() -> None:
 def test_the_committed_report_names_the_machine() -> None:
     text = RESULTS.read_text(encoding="utf-8")
     assert re.search(r"Machine: .+, \d+ cores, .*Python \d+\.\d+", text)
+
+
+def test_targets_table_ends_with_the_mean_of_the_real_sets() -> None:
+    results = []
+    for seed, kind in ((3, "real"), (4, "real"), (5, "synthetic")):
+        demos = np.stack(
+            tlgc.data.synthetic_demos(
+                "arc", n_demos=3, n_points=60, rng=np.random.default_rng(seed)
+            )
+        )
+        demo_set = DemoSet(f"set{seed}", kind, demos, (0, 0), (4,))
+        results.append(run_set(demo_set, baselines=False, log=False))
+    checks = [hull_check(r) for r in results]
+    lines = targets_table(results, checks).splitlines()
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
+    assert [r[:2] for r in rows[-3:]] == [
+        ["mean of 2 real sets", s] for s in ("circle", "ellipse", "spline")
+    ]
+    for section, mean in zip(("circle", "ellipse", "spline"), rows[-3:], strict=True):
+        real = [r for r in rows if r[1] == section and r[0] in ("set3", "set4")]
+        # The spread is the mean of the real sets' (not the synthetic one's).
+        spreads = [float(r[5]) for r in real]
+        assert float(mean[5]) == pytest.approx(np.mean(spreads), abs=1e-3)
+        assert mean[6] == "not run"
+        # The start error is the worst of them.
+        assert float(mean[9]) == max(float(r[9]) for r in real)
