@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from tlgc.containment import keep_inside
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 
@@ -97,6 +98,40 @@ def check_depths(
     return np.asarray(starts + moved[:, None] * t0, dtype=np.float64)
 
 
+def join_inside(
+    model: GeneralizedCylinder,
+    paths: FloatArray,
+    starts: FloatArray,
+    leaving: npt.NDArray[np.bool_] | None = None,
+) -> FloatArray:
+    """:func:`join_start` in place, then hold the joined paths inside the cylinder.
+
+    A path of either correspondence from a start on the first plane lies inside;
+    the join from a start off it runs the first samples off the path, where they
+    can leave. Those samples, and every sample of the rows ``leaving`` (k,)
+    marks, are drawn in where they leave (:func:`tlgc.containment.keep_inside`);
+    the other rows come back unchanged (the paper's reproduction, bit for bit).
+    """
+    size = np.linalg.norm(starts - paths[:, 0], axis=1)
+    joined = size > _tolerance(model)
+    paths = join_start(model, paths, starts, in_place=True)
+    whole = np.zeros(len(paths), dtype=bool) if leaving is None else leaving
+    rows = np.flatnonzero(whole)
+    if len(rows):
+        paths[rows] = keep_inside(model, paths[rows])
+    rows = np.flatnonzero(joined & ~whole)
+    if len(rows):
+        upto = _join_reach(model, float(size[rows].max()))
+        paths[rows] = keep_inside(model, paths[rows], upto)
+    return paths
+
+
+def _join_reach(model: GeneralizedCylinder, size: float) -> int:
+    """How many first samples the join from an offset ``size`` [m] changes."""
+    u = model.arc_length
+    return max(int(np.searchsorted(u, FADE * size, side="right")), 1)
+
+
 def join_start(
     model: GeneralizedCylinder,
     paths: FloatArray,
@@ -118,7 +153,7 @@ def join_start(
     u = model.arc_length[: paths.shape[1]]
     t0 = model.frames[0, :, 0]
     length = FADE * size[moved]
-    reach = max(int(np.searchsorted(u, float(length.max()), side="right")), 1)
+    reach = min(_join_reach(model, float(size[moved].max())), len(u))
     s = np.minimum(u[None, :reach] / length[:, None], 1.0)
     sigma = 1.0 - s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
     depth = offset[moved] @ t0

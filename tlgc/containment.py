@@ -1,15 +1,16 @@
-"""Keep a reproduction inside its cylinder: the last step of ``correspondence="demos"``.
+"""Keep a reproduction inside its cylinder: the last step of both correspondences.
 
 Notation: ``x_i`` is point ``i`` of a path (``i = 0`` its start), ``c_i`` the
 directrix sample of the same index, ``r_i`` the point's membership ratio
 (:func:`tlgc._section_ratio.ratios`, that of :func:`tlgc.contains`: ``r <= 1``
-is inside). A blend of the demonstrations from a start in their start hull is
-held inside by the blend factors (:mod:`tlgc.blend_factors`). A start outside
-that hull (:func:`tlgc.correspondence.demo_paths`' ``off_hull``: beside its
-shadow, where the blend is mixed with the paper's boundary path, or at a depth
-the hull does not span, where the path is joined to the blend) has no such
-fit, and its path may leave where the sections' planes, through the
-demonstrations' crossings, tilt away from the blend's points.
+is inside). The paper's path lies on the section planes, inside; a blend of
+the demonstrations from a start in their start hull is held inside by the
+blend factors (:mod:`tlgc.blend_factors`). Neither holds for a start beside
+the hull's shadow, where the blend is mixed with the paper's boundary path
+(:func:`tlgc.correspondence.demo_paths`' ``mixed``), nor for the first samples
+of a path joined from a start off the first plane
+(:func:`tlgc.approach.join_inside`): these may leave where the sections'
+planes, through the demonstrations' crossings, tilt away from the path.
 
 Each such path that leaves is drawn towards the directrix where it leaves,
 
@@ -53,22 +54,25 @@ ROUNDS = 6
 _EXTRA = 4
 
 
-def keep_inside(model: GeneralizedCylinder, paths: FloatArray) -> FloatArray:
+def keep_inside(
+    model: GeneralizedCylinder, paths: FloatArray, upto: int | None = None
+) -> FloatArray:
     """Return ``paths`` (k, K, 3), each drawn into the cylinder where it leaves it.
 
     Rows that stay inside are not touched; the others are changed in place,
-    only at the samples the draw moves.
+    only at the samples the draw moves. ``upto``: only the samples before it can
+    leave (default all); a sample the draw moves is checked from then on too.
     """
     k, n_points, _ = paths.shape
     rows = np.arange(k)
-    if k == 0 or n_points < 2:
+    cols = np.arange(1, n_points if upto is None else min(upto, n_points))
+    if k == 0 or len(cols) == 0:
         return paths
     width = smoothing_half_width(model.n_points)
-    hint = np.arange(1, n_points)
     for round_ in range(ROUNDS + _EXTRA + 1):
         ratio = _section_ratio.ratios(
-            model, paths[rows, 1:].reshape(-1, 3), np.tile(hint, len(rows))
-        ).reshape(len(rows), n_points - 1)
+            model, paths[rows[:, None], cols].reshape(-1, 3), np.tile(cols, len(rows))
+        ).reshape(len(rows), len(cols))
         out = ratio > 1.0
         leaving = np.flatnonzero(out.any(axis=1))
         if len(leaving) == 0:
@@ -78,15 +82,16 @@ def keep_inside(model: GeneralizedCylinder, paths: FloatArray) -> FloatArray:
             # Drawn out again and again by their neighbours' envelopes: onto
             # the directrix, these points alone.
             row, col = np.nonzero(out)
-            paths[rows[row], col + 1] = model.directrix[col + 1]
+            paths[rows[row], cols[col]] = model.directrix[cols[col]]
             break
         target = 0.0 if round_ >= ROUNDS - 1 else 1.0 - MARGIN * 2.0**round_
         deficit = np.zeros((len(rows), n_points))
-        deficit[:, 1:] = np.where(out, 1.0 - target / np.where(out, ratio, 1.0), 0.0)
+        deficit[:, cols] = np.where(out, 1.0 - target / np.where(out, ratio, 1.0), 0.0)
         keep = 1.0 - np.minimum(upper_envelope(deficit.T, width).T, 1.0)
         keep[:, 0] = 1.0
         moved = np.flatnonzero((keep < 1.0).any(axis=0))
         centre = model.directrix[moved]
         part = paths[rows[:, None], moved]
         paths[rows[:, None], moved] = centre + keep[:, moved, None] * (part - centre)
+        cols = np.union1d(cols, moved)
     return paths

@@ -46,8 +46,9 @@ reproduced from where it is. A start outside both the section and ``H_2`` is
 refused, or clamped (``outside="clamp"``) onto ``g`` (or onto ``p_H`` where
 ``H_2`` sticks out of the section). Such a mixed path, and the join from a
 start at a depth the hull does not span, are not held inside the cylinder by
-the blend factors: :func:`hold_inside` draws them in where they would leave
-(``off_hull`` of :func:`demo_paths`), with or without obstacles.
+the blend factors: :func:`tlgc.approach.join_inside` draws them in where they
+would leave (``mixed`` of :func:`demo_paths`, and the join's first samples),
+with or without obstacles.
 """
 
 from __future__ import annotations
@@ -59,18 +60,11 @@ import numpy.typing as npt
 
 from tlgc import barycentric, blend_factors
 from tlgc.blend_factors import Factors
-from tlgc.containment import keep_inside
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 from tlgc.polar import Outside, Strategy, points_from_ratios, schedule
 
-__all__ = [
-    "CORRESPONDENCES",
-    "Correspondence",
-    "demo_paths",
-    "hold_inside",
-    "shrink",
-]
+__all__ = ["CORRESPONDENCES", "Correspondence", "demo_paths", "shrink"]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -142,12 +136,11 @@ def demo_paths(
         Before the join onto the start (:func:`tlgc.approach.join_start`).
     starts : array, shape (k, 3)
         The starts, moved onto the boundary where ``outside="clamp"`` did.
-    off_hull : array of bool, shape (k,)
-        The starts outside the demonstrations' start hull: beside its shadow
-        (their paths blend with the paper's boundary path) or at a depth the
-        hull does not span there (their paths join the blend off it). Only
-        these may leave the cylinder; :func:`tlgc.containment.keep_inside`
-        brings them back.
+    mixed : array of bool, shape (k,)
+        The starts beside the start hull's shadow: their paths blend with the
+        paper's boundary path and may leave the cylinder anywhere, where
+        :func:`tlgc.approach.join_inside` draws them in (as it does the join
+        from a start at a depth the hull does not span there).
 
     Raises
     ------
@@ -201,25 +194,7 @@ def demo_paths(
         )
         b = beta[edge, None, None]
         paths[edge] = (1.0 - b) * paths[edge] + b * polar
-    # A start in the hull is the blend of the demos' starts at its weights.
-    blended = where.weights @ model.trimmed_demos[:, 0]
-    offset = np.linalg.norm(blended - starts, axis=1)
-    scale = barycentric.start_hull(model).scale
-    return paths, starts, (beta > 0.0) | (offset > _BETA_SLACK * scale)
-
-
-def hold_inside(
-    model: GeneralizedCylinder, paths: FloatArray, off_hull: BoolArray
-) -> FloatArray:
-    """Draw the ``off_hull`` paths of (k, n_points, 3) in where they leave, in place.
-
-    Only those may leave the cylinder (:func:`demo_paths`);
-    :func:`tlgc.containment.keep_inside` brings them back.
-    """
-    rows = np.flatnonzero(off_hull)
-    if len(rows):
-        paths[rows] = keep_inside(model, paths[rows])
-    return paths
+    return paths, starts, beta > 0.0
 
 
 def _blend(

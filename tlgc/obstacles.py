@@ -57,8 +57,8 @@ import numpy as np
 import numpy.typing as npt
 
 from tlgc import frames
-from tlgc.approach import check_depths, join_start
-from tlgc.correspondence import Correspondence, demo_paths, hold_inside
+from tlgc.approach import check_depths, join_inside, join_start
+from tlgc.correspondence import Correspondence, demo_paths
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import NoFeasibleReproduction
 from tlgc.generalize import deform_model, untrimmed_directrix
@@ -286,17 +286,15 @@ def avoid(
         current: GeneralizedCylinder, at: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         if correspondence == "demos":
-            paths, at, off_hull = demo_paths(
-                current, at, strategy, eta_f, gamma, outside
-            )
-            paths = join_start(current, paths, at, in_place=True)
-            return hold_inside(current, paths, off_hull), at
+            paths, at, mixed = demo_paths(current, at, strategy, eta_f, gamma, outside)
+            return join_inside(current, paths, at, mixed), at
         coords = start_coordinates(current, at, outside)
         eta = ratios(current, coords.eta0, strategy, eta_f, gamma)
         t0 = current.frames[0, :, 0]
         depth = (at - current.directrix[0]) @ t0
         joined = coords.points + depth[:, None] * t0
-        return points_from_radii(current, coords.theta, eta, coords.rho), joined
+        paths = points_from_radii(current, coords.theta, eta, coords.rho)
+        return join_inside(current, paths, joined), joined
 
     out, starts = unobstructed(model, starts)
     _check_ends(model, starts, centres, reach)

@@ -33,19 +33,14 @@ import numpy.typing as npt
 
 from tlgc import _checks, reference
 from tlgc._inputs import as_point_batch
-from tlgc.approach import check_depths, join_start
+from tlgc.approach import check_depths, join_inside
 from tlgc.corrections import (
     Correction,
     apply_corrections,
     apply_orientation_corrections,
     as_corrections,
 )
-from tlgc.correspondence import (
-    CORRESPONDENCES,
-    Correspondence,
-    demo_paths,
-    hold_inside,
-)
+from tlgc.correspondence import CORRESPONDENCES, Correspondence, demo_paths
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 from tlgc.obstacles import AVOIDANCE, Avoidance, avoid, check_clear
@@ -252,17 +247,12 @@ def reproduce_unobstructed(
     """
     starts = check_depths(model, starts, outside)
     if correspondence == "demos":
-        out, starts, off_hull = demo_paths(
-            model, starts, strategy, eta_f, gamma, outside
-        )
-        out = join_start(model, out, starts, in_place=True)
-        return hold_inside(model, out, off_hull)
+        out, starts, mixed = demo_paths(model, starts, strategy, eta_f, gamma, outside)
+        return join_inside(model, out, starts, mixed)
     coords = start_coordinates(model, starts, outside)
     eta = ratios(model, coords.eta0, strategy, eta_f, gamma)
     out = points_from_radii(model, coords.theta, eta, coords.rho)
-    return join_start(
-        model, out, polar_starts(model, starts, coords.points), in_place=True
-    )
+    return join_inside(model, out, polar_starts(model, starts, coords.points))
 
 
 def polar_starts(

@@ -362,6 +362,26 @@ def test_starts_off_the_hull_past_an_obstacle_they_miss_are_held_inside_too(
     assert _inside(model, base).all()
 
 
+@pytest.mark.parametrize("section", ["circle", "ellipse", "spline"])
+def test_polar_paths_joined_from_the_demos_starts_stay_inside(section: str) -> None:
+    # The demos start at different depths; the polar path joined from a start
+    # off the first plane runs off its planes (on this set 36 points left the
+    # circle and ellipse cylinders) and is drawn in where it would leave.
+    demos = tlgc.data.synthetic_demos(
+        "reach", n_demos=5, n_points=200, rng=np.random.default_rng(7)
+    )
+    model = tlgc.encode(demos, cross_section=section)
+    firsts = model.trimmed_demos[:, 0]
+    depth = (firsts - model.directrix[0]) @ model.frames[0, :, 0]
+    assert np.abs(depth).max() > 0.1 * model.sections.max_radius()[0]
+    # Some of them project outside the first section: moved onto its boundary.
+    paths = tlgc.reproduce(model, firsts, correspondence="polar", outside="clamp")
+    assert np.isfinite(paths).all()
+    assert _inside(model, paths).all()
+    moved = np.linalg.norm(paths[:, 0] - firsts, axis=1)
+    assert (moved <= 1e-12).sum() >= 2
+
+
 def test_generalized_models_and_corrections_work_with_the_demos(
     model: tlgc.GeneralizedCylinder,
 ) -> None:
