@@ -42,6 +42,8 @@ IntArray = npt.NDArray[np.intp]
 
 #: Pairs tried on either side of the one the walk finds.
 AROUND = 3
+# Offsets of the pairs :func:`held` tries after the one it is given.
+_NEAR_PAIRS = (-1, -2, -3, -4, -5, -6, 1, 2)
 _JUMPS = 6
 _STEPS = 16
 # The steps of the points still stepping are decided all at once where that
@@ -320,6 +322,33 @@ def _steps(
         xt = xt.take(go, axis=1)
         k = k[go] + sign * size
         shared = g[size - 1, go]
+
+
+def held(
+    model: GeneralizedCylinder, points: FloatArray, pairs: IntArray
+) -> npt.NDArray[np.bool_]:
+    """Whether a pair near ``pairs`` (m,) holds each point (m, 3).
+
+    Pair ``pairs`` first, then those within :data:`_NEAR_PAIRS` of it, then the
+    lead-in or lead-out: where one holds a point, :func:`ratios` is at most 1
+    there (a pair that holds a point is one its search accepts). A point none of
+    them holds may still be inside.
+    """
+    p = planes(model)
+    x = np.ascontiguousarray(points.T)
+    j = _clip(np.array(pairs, dtype=np.intp), p.top)
+    out = pair_ratio(model, p, x, j) <= 1.0
+    rest = np.flatnonzero(~out)
+    if len(rest):
+        shift = np.array(_NEAR_PAIRS, dtype=np.intp)[:, None]
+        near = _clip((j[rest] + shift).ravel(), p.top)
+        xs = np.tile(x.take(rest, axis=1), len(_NEAR_PAIRS))
+        ok = (pair_ratio(model, p, xs, near) <= 1.0).reshape(len(shift), -1)
+        out[rest] = ok.any(axis=0)
+        rest = rest[~out[rest]]
+    if len(rest):
+        out[rest] = _lead_ratio(model, points[rest]) <= 1.0
+    return np.asarray(out)
 
 
 def pair_ratio(

@@ -109,27 +109,27 @@ def join_inside(
     A path of either correspondence from a start on the first plane lies inside;
     the join from a start off it runs the first samples off the path, where they
     can leave. Those samples, and every sample of the rows ``leaving`` (k,)
-    marks, are drawn in where they leave (:func:`tlgc.containment.keep_inside`);
-    the other rows come back unchanged (the paper's reproduction, bit for bit).
+    marks, are drawn in where they leave (:func:`tlgc.containment.keep_inside`,
+    first asking the section pair the join took each sample from); the other
+    rows come back unchanged (the paper's reproduction, bit for bit).
     """
-    size = np.linalg.norm(starts - paths[:, 0], axis=1)
-    joined = size > _tolerance(model)
-    paths = join_start(model, paths, starts, in_place=True)
     whole = np.zeros(len(paths), dtype=bool) if leaving is None else leaving
+    paths, moved, v = _join(model, paths, starts)
     rows = np.flatnonzero(whole)
     if len(rows):
         paths[rows] = keep_inside(model, paths[rows])
-    rows = np.flatnonzero(joined & ~whole)
-    if len(rows):
-        upto = _join_reach(model, float(size[rows].max()))
-        paths[rows] = keep_inside(model, paths[rows], upto)
+    part = ~whole[moved]
+    if part.any():
+        # Samples 1 .. reach - 1 (the start does not move) took P at v[:, 2:],
+        # between the path's samples j and j + 1: that pair's planes.
+        # A sample past its own row's fade (sigma_i = 0, so v_i = u_i) is the
+        # path's own: -1, nothing to ask.
+        rows, v = moved[part], v[part, 2:]
+        u = model.arc_length[: paths.shape[1]]
+        pairs = np.searchsorted(u, v, side="right") - 1
+        pairs[v == u[1 : v.shape[1] + 1]] = -1
+        paths[rows] = keep_inside(model, paths[rows], v.shape[1] + 1, pairs)
     return paths
-
-
-def _join_reach(model: GeneralizedCylinder, size: float) -> int:
-    """How many first samples the join from an offset ``size`` [m] changes."""
-    u = model.arc_length
-    return max(int(np.searchsorted(u, FADE * size, side="right")), 1)
 
 
 def join_start(
@@ -145,26 +145,36 @@ def join_start(
     unchanged (the same array when no row changes). ``in_place`` writes the
     join into ``paths`` (for callers that own it).
     """
+    return _join(model, paths if in_place else paths.copy(), starts)[0]
+
+
+def _join(
+    model: GeneralizedCylinder, paths: FloatArray, starts: FloatArray
+) -> tuple[FloatArray, npt.NDArray[np.intp], FloatArray]:
+    """:func:`join_start` in place; the rows it moved, and ``v`` (m, 1 + reach).
+
+    ``v``: the arc lengths ``z, u_i + sigma_i z`` at which it took ``P`` for the
+    start and each of the first ``reach`` samples it changed.
+    """
     offset = starts - paths[:, 0]
     size = np.linalg.norm(offset, axis=1)
     moved = np.flatnonzero(size > _tolerance(model))
     if len(moved) == 0:
-        return paths
+        return paths, moved, np.zeros((0, 1))
     u = model.arc_length[: paths.shape[1]]
     t0 = model.frames[0, :, 0]
     length = FADE * size[moved]
-    reach = min(_join_reach(model, float(size[moved].max())), len(u))
+    reach = max(int(np.searchsorted(u, float(length.max()), side="right")), 1)
     s = np.minimum(u[None, :reach] / length[:, None], 1.0)
     sigma = 1.0 - s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
     depth = offset[moved] @ t0
-    out = paths if in_place else paths.copy()
     # P(v) of every moved path at v = u_i + sigma_i z (and at v = z), at once.
     v = np.concatenate((depth[:, None], u[None, :reach] + sigma * depth[:, None]), 1)
     along = _along(paths[moved], u, t0, v)
     rest = starts[moved] - along[:, 0]
-    out[moved, :reach] = along[:, 1:] + sigma[..., None] * rest[:, None]
-    out[moved, 0] = starts[moved]
-    return out
+    paths[moved, :reach] = along[:, 1:] + sigma[..., None] * rest[:, None]
+    paths[moved, 0] = starts[moved]
+    return paths, moved, v
 
 
 def _along(

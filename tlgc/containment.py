@@ -44,6 +44,7 @@ from tlgc.fit import smoothing_half_width, upper_envelope
 __all__ = ["MARGIN", "ROUNDS", "keep_inside"]
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 #: How far inside a point outside is brought at first: to ratio ``1 - MARGIN``.
 MARGIN = 0.01
@@ -55,13 +56,19 @@ _EXTRA = 4
 
 
 def keep_inside(
-    model: GeneralizedCylinder, paths: FloatArray, upto: int | None = None
+    model: GeneralizedCylinder,
+    paths: FloatArray,
+    upto: int | None = None,
+    pairs: IntArray | None = None,
 ) -> FloatArray:
     """Return ``paths`` (k, K, 3), each drawn into the cylinder where it leaves it.
 
     Rows that stay inside are not touched; the others are changed in place,
     only at the samples the draw moves. ``upto``: only the samples before it can
     leave (default all); a sample the draw moves is checked from then on too.
+    ``pairs`` (k, upto - 1): a section pair that likely holds each of samples
+    ``1 .. upto - 1``, asked first (:func:`tlgc._section_ratio.held`); -1 for
+    a sample known to be inside.
     """
     k, n_points, _ = paths.shape
     rows = np.arange(k)
@@ -70,9 +77,17 @@ def keep_inside(
         return paths
     width = smoothing_half_width(model.n_points)
     for round_ in range(ROUNDS + _EXTRA + 1):
-        ratio = _section_ratio.ratios(
-            model, paths[rows[:, None], cols].reshape(-1, 3), np.tile(cols, len(rows))
-        ).reshape(len(rows), len(cols))
+        points = paths[rows[:, None], cols].reshape(-1, 3)
+        hint = np.tile(cols, len(rows))
+        if round_ == 0 and pairs is not None:
+            flat = np.zeros(len(points))
+            ask = np.flatnonzero(pairs.ravel() >= 0)
+            ask = ask[~_section_ratio.held(model, points[ask], pairs.ravel()[ask])]
+            if len(ask):
+                flat[ask] = _section_ratio.ratios(model, points[ask], hint[ask])
+        else:
+            flat = _section_ratio.ratios(model, points, hint)
+        ratio = flat.reshape(len(rows), len(cols))
         out = ratio > 1.0
         leaving = np.flatnonzero(out.any(axis=1))
         if len(leaving) == 0:

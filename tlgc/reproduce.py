@@ -18,10 +18,11 @@ among their starts, carried along the skill (:mod:`tlgc.correspondence`).
 
 Start off the first section's plane (``paper`` profile): the reproduction starts
 exactly there and joins the skill smoothly (:mod:`tlgc.approach`), within the
-demonstrations' start depths (the cylinder's lead-in). Start outside the first
-section (or, for ``"demos"``, outside both it and the demonstrations' start
-hull), or beyond the start depths: an error, unless ``outside="clamp"`` moves
-it onto the nearest boundary (``eta_0 = 1`` for ``"polar"``).
+demonstrations' start depths (the cylinder's lead-in), drawn in where the join
+would leave the cylinder (:func:`tlgc.approach.join_inside`). Start outside the
+first section (or, for ``"demos"``, outside both it and the demonstrations'
+start hull), or beyond the start depths: an error, unless ``outside="clamp"``
+moves it onto the nearest boundary (``eta_0 = 1`` for ``"polar"``).
 """
 
 from __future__ import annotations

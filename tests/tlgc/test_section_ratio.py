@@ -230,3 +230,26 @@ def test_position_is_searchsorted(spread: str) -> None:
     np.testing.assert_array_equal(
         sr._position(model_planes, keys), np.searchsorted(inner, keys)
     )
+
+
+@pytest.mark.parametrize("section", ["circle", "ellipse", "spline"])
+def test_held_points_are_inside_and_guessed_pairs_hold_joined_paths(
+    section: str,
+) -> None:
+    demos = tlgc.data.synthetic_demos(
+        "reach", n_demos=5, n_points=200, rng=np.random.default_rng(7)
+    )
+    model = tlgc.encode(demos, cross_section=section)
+    rng = np.random.default_rng(3)
+    # Points about the skill, inside and out, with pairs near and far off.
+    index = rng.integers(0, model.n_points, 4000)
+    radius = model.sections.max_radius()[index]
+    points = model.directrix[index] + rng.normal(size=(4000, 3)) * radius[:, None]
+    pairs = index + rng.integers(-8, 9, 4000)
+    held = sr.held(model, points, pairs)
+    inside = tlgc.contains(model, points)
+    assert held.any()
+    assert not held.all()
+    # Held means inside; the converse need not hold.
+    assert not (held & ~inside).any()
+    assert (sr.ratios(model, points[held], index[held]) <= 1.0).all()
