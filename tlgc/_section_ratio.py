@@ -347,7 +347,7 @@ def held(
         out[rest] = ok.any(axis=0)
         rest = rest[~out[rest]]
     if len(rest):
-        out[rest] = _lead_ratio(model, points[rest]) <= 1.0
+        out[rest] = lead_ratio(model, points[rest]) <= 1.0
     return np.asarray(out)
 
 
@@ -409,7 +409,7 @@ def ratios_and_pairs(
         best[lo:hi], j[lo:hi] = _near_ratio(model, p, points[lo:hi], hint[lo:hi])
     todo = np.flatnonzero(best > 1.0)
     if len(todo):
-        best[todo] = np.minimum(best[todo], _lead_ratio(model, points[todo]))
+        best[todo] = np.minimum(best[todo], lead_ratio(model, points[todo]))
     todo = np.flatnonzero(~np.isfinite(best))
     if len(todo):
         best[todo] = _any_pair_ratio(model, p, points[todo])
@@ -482,7 +482,7 @@ def _any_pair_ratio(
     return out
 
 
-def _lead_ratio(model: GeneralizedCylinder, x: FloatArray) -> FloatArray:
+def lead_ratio(model: GeneralizedCylinder, x: FloatArray) -> FloatArray:
     """Ratio (m,) of points (m, 3) in the lead-in or lead-out, ``inf`` outside both."""
     out = np.full(len(x), np.inf)
     last = model.sections.n_sections - 1

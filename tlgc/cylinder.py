@@ -13,6 +13,7 @@ from typing import Literal, TypeAlias
 import numpy as np
 import numpy.typing as npt
 
+from tlgc import leads
 from tlgc.cross_sections import CrossSections
 from tlgc.exceptions import InvalidInput
 from tlgc.orientation import OrientationTube
@@ -156,20 +157,13 @@ class GeneralizedCylinder:
         beyond the last section's plane, in the second half, from where the
         demonstration first passes it.
         """
-        demos = self.trimmed_demos
-        last = self.sections.n_sections - 1
-        half = demos.shape[1] // 2
-        ahead = (demos[:, :half] - self.directrix[0]) @ self.frames[0, :, 0]
-        beyond = (demos[:, half:] - self.directrix[last]) @ self.frames[last, :, 0]
-        before = after = 0.0
-        for row in ahead:
-            behind = np.flatnonzero(row < 0.0)
-            if len(behind):
-                before = max(before, float(-row[: behind[-1] + 1].min()))
-        for row in beyond:
-            past = np.flatnonzero(row > 0.0)
-            if len(past):
-                after = max(after, float(row[past[0] :].max()))
+        n_sec = self.sections.n_sections
+        lead_in, lead_out, ahead, beyond = leads.samples(
+            self.trimmed_demos, self.directrix[:n_sec], self.frames[:n_sec]
+        )
+        half = ahead.shape[1]
+        before = -float(np.where(lead_in[:, :half], ahead, 0.0).min(initial=0.0))
+        after = float(np.where(lead_out[:, half:], beyond, 0.0).max(initial=0.0))
         return before, after
 
     @property

@@ -12,12 +12,22 @@ the authors' MATLAB demo (:mod:`tlgc.reference`).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from tlgc import _checks, align, crossings, fit, frames, quaternions
+from tlgc import (
+    _checks,
+    _section_ratio,
+    align,
+    crossings,
+    fit,
+    frames,
+    leads,
+    quaternions,
+)
 from tlgc.cross_sections import SECTION_KINDS, CrossSections, SectionKind
 from tlgc.cylinder import PROFILES, GeneralizedCylinder, Profile
 from tlgc.exceptions import InvalidInput
@@ -222,7 +232,7 @@ def encode_aligned(
     kept = directrix[keep].copy()
     options: dict[str, object] = {"margin": margin, "min_thickness": min_thickness}
     options.update(extra_options or {})
-    return GeneralizedCylinder(
+    model = GeneralizedCylinder(
         directrix=kept,
         frames=world_R_frame[keep].copy(),
         arc_length=frames.arc_length(kept),
@@ -233,3 +243,35 @@ def encode_aligned(
         options=options,
         orientations=tube,
     )
+    return _cover_leads(model)
+
+
+def _cover_leads(model: GeneralizedCylinder) -> GeneralizedCylinder:
+    """``model``, its end sections widened where a lead sample lies outside it.
+
+    A demonstration that starts (ends) at another depth than the others has
+    samples in the lead-in (lead-out, :mod:`tlgc.leads`); where one of them is
+    outside the cylinder, the end section is scaled to hold it in its sweep.
+    """
+    n_sec = model.sections.n_sections
+    c, frame = model.directrix[:n_sec], model.frames[:n_sec]
+    demos = model.trimmed_demos
+    lead_in, lead_out, _, _ = leads.samples(demos, c, frame)
+    found = []
+    index = np.broadcast_to(np.arange(demos.shape[1]), demos.shape[:2])
+    for mask in (lead_in, lead_out):
+        pts = demos[mask]
+        if len(pts):
+            # Most lie in the end section's sweep; the others are asked in full.
+            ask = np.flatnonzero(_section_ratio.lead_ratio(model, pts) > 1.0)
+            if len(ask):
+                r = _section_ratio.ratios(model, pts[ask], index[mask][ask])
+                ask = ask[r > 1.0]
+            pts = pts[ask]
+        found.append(pts)
+    factors = leads.cover(
+        model.sections, (found[0], found[1]), c, frame, fit.smoothing_half_width(n_sec)
+    )
+    if factors is None:
+        return model
+    return replace(model, sections=model.sections.scaled(factors))

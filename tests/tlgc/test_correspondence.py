@@ -406,6 +406,24 @@ def test_every_demo_sample_is_inside_thanks_to_the_lead_in_and_out(
     assert tlgc.contains(model, model.trimmed_demos.reshape(-1, 3)).all()
 
 
+@pytest.mark.parametrize("section", ["circle", "ellipse", "spline"])
+@pytest.mark.parametrize(("kind", "seed"), [("reach", 0), ("reach", 1), ("helix", 2)])
+def test_a_demo_that_starts_far_behind_the_others_is_inside_too(
+    kind: str, seed: int, section: str
+) -> None:
+    # On these sets a demo starts behind the first plane at a larger radius
+    # than its crossing: the swept first section missed up to 37 of its
+    # samples (ratio 1.015), so the end section is widened to hold them.
+    demos = tlgc.data.synthetic_demos(
+        kind, n_demos=5, n_points=300, rng=np.random.default_rng(seed)
+    )
+    model = tlgc.encode(demos, cross_section=section)
+    assert tlgc.contains(model, model.trimmed_demos).all()
+    # From their own first points the demos reproduce themselves, inside.
+    paths = tlgc.reproduce(model, model.trimmed_demos[:, 0], correspondence="demos")
+    assert _inside(model, paths).all()
+
+
 @needs_paper_data
 def test_paper_demos_and_their_blends_stay_inside(
     paper_set: tuple[str, np.ndarray, tuple[int, int]],

@@ -153,10 +153,17 @@ def test_trim_drops_samples_after_frames_and_sections(
     np.testing.assert_array_equal(cut.directrix, full.directrix[10:-5])
     assert cut.arc_length[0] == 0.0
     th = np.linspace(-3, 3, 7)
-    idx = np.zeros(7, dtype=np.intp)
+    idx = np.full(7, 5, dtype=np.intp)
     np.testing.assert_array_equal(
         cut.sections.radius_at(idx, th), full.sections.radius_at(idx + 10, th)
     )
+    # The end sections only widen, where a kept sample behind (beyond) them
+    # would be outside their sweep (tlgc.leads).
+    first = np.zeros(7, dtype=np.intp)
+    assert (
+        cut.sections.radius_at(first, th) >= full.sections.radius_at(first + 10, th)
+    ).all()
+    assert tlgc.contains(cut, cut.trimmed_demos).all()
 
 
 def test_every_demonstration_lies_inside_its_cylinder(

@@ -110,7 +110,7 @@ def reference(
         best[todo] = np.minimum(best[todo], _pair(model, p, x[:, todo], jj))
     todo = np.flatnonzero(best > 1.0)
     if len(todo):
-        best[todo] = np.minimum(best[todo], sr._lead_ratio(model, points[todo]))
+        best[todo] = np.minimum(best[todo], sr.lead_ratio(model, points[todo]))
     todo = np.flatnonzero(~np.isfinite(best))
     if len(todo):
         best[todo] = _any_pair(model, p, points[todo])
