@@ -148,6 +148,14 @@ class GeneralizedCylinder:
         return out  # type: ignore[return-value]
 
     @cached_property
+    def lead_samples(self) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """Masks (n_demos, n_points) of the kept samples in the lead-in and -out.
+
+        See :func:`tlgc.leads.samples`; :attr:`lead` is their deepest.
+        """
+        return self._leads[:2]
+
+    @cached_property
     def lead(self) -> tuple[float, float]:
         """Depths of the lead-in and the lead-out, ``(before, after)``, [m], ``>= 0``.
 
@@ -157,14 +165,20 @@ class GeneralizedCylinder:
         beyond the last section's plane, in the second half, from where the
         demonstration first passes it.
         """
-        n_sec = self.sections.n_sections
-        lead_in, lead_out, ahead, beyond = leads.samples(
-            self.trimmed_demos, self.directrix[:n_sec], self.frames[:n_sec]
-        )
+        lead_in, lead_out, ahead, beyond = self._leads
         half = ahead.shape[1]
         before = -float(np.where(lead_in[:, :half], ahead, 0.0).min(initial=0.0))
         after = float(np.where(lead_out[:, half:], beyond, 0.0).max(initial=0.0))
         return before, after
+
+    @cached_property
+    def _leads(
+        self,
+    ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_], FloatArray, FloatArray]:
+        n_sec = self.sections.n_sections
+        return leads.samples(
+            self.trimmed_demos, self.directrix[:n_sec], self.frames[:n_sec]
+        )
 
     @property
     def tangents(self) -> FloatArray:

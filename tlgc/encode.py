@@ -256,21 +256,20 @@ def _cover_leads(model: GeneralizedCylinder) -> GeneralizedCylinder:
     n_sec = model.sections.n_sections
     c, frame = model.directrix[:n_sec], model.frames[:n_sec]
     demos = model.trimmed_demos
-    lead_in, lead_out, _, _ = leads.samples(demos, c, frame)
-    found = []
-    index = np.broadcast_to(np.arange(demos.shape[1]), demos.shape[:2])
-    for mask in (lead_in, lead_out):
-        pts = demos[mask]
-        if len(pts):
-            # Most lie in the end section's sweep; the others are asked in full.
-            ask = np.flatnonzero(_section_ratio.lead_ratio(model, pts) > 1.0)
-            if len(ask):
-                r = _section_ratio.ratios(model, pts[ask], index[mask][ask])
-                ask = ask[r > 1.0]
-            pts = pts[ask]
-        found.append(pts)
+    lead_in, lead_out = model.lead_samples
+    mask = lead_in | lead_out
+    pts = demos[mask]
+    # Most lie in an end section's sweep; the others are asked in full.
+    ask = np.flatnonzero(_section_ratio.lead_ratio(model, pts) > 1.0)
+    if len(ask):
+        r = _section_ratio.ratios(model, pts[ask], np.nonzero(mask)[1][ask])
+        ask = ask[r > 1.0]
+    rows, cols = np.nonzero(mask)
+    outside = np.zeros(demos.shape[:2], dtype=bool)
+    outside[rows[ask], cols[ask]] = True
+    found = (demos[outside & lead_in], demos[outside & lead_out])
     factors = leads.cover(
-        model.sections, (found[0], found[1]), c, frame, fit.smoothing_half_width(n_sec)
+        model.sections, found, c, frame, fit.smoothing_half_width(n_sec)
     )
     if factors is None:
         return model
