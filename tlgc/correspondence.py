@@ -59,12 +59,21 @@ import numpy as np
 import numpy.typing as npt
 
 from tlgc import barycentric, blend_factors
+from tlgc.approach import join_inside
 from tlgc.blend_factors import Factors
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
-from tlgc.polar import Outside, Strategy, points_from_ratios, schedule
+from tlgc.polar import (
+    Outside,
+    Strategy,
+    points_from_radii,
+    points_from_ratios,
+    ratios,
+    schedule,
+    start_coordinates,
+)
 
-__all__ = ["CORRESPONDENCES", "Correspondence", "demo_paths", "shrink"]
+__all__ = ["CORRESPONDENCES", "Correspondence", "demo_paths", "joined_paths", "shrink"]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -84,6 +93,40 @@ def shrink(model: GeneralizedCylinder) -> Factors:
     """
     barycentric.start_hull(model)
     return blend_factors.factors(model)
+
+
+def joined_paths(
+    model: GeneralizedCylinder,
+    starts: FloatArray,
+    strategy: Strategy,
+    eta_f: float | None,
+    gamma: float | None,
+    outside: Outside,
+    correspondence: Correspondence,
+) -> tuple[FloatArray, FloatArray]:
+    """Reproduce from starts (k, 3) within the start depths, no obstacles.
+
+    Returns
+    -------
+    paths : array, shape (k, n_points, 3)
+        By ``correspondence``, joined from their starts and held inside the
+        cylinder (:func:`tlgc.approach.join_inside`).
+    starts : array, shape (k, 3)
+        Where they start (moved by ``outside="clamp"`` if they had to).
+    """
+    if correspondence == "demos":
+        paths, starts, mixed = demo_paths(
+            model, starts, strategy, eta_f, gamma, outside
+        )
+        return join_inside(model, paths, starts, mixed), starts
+    coords = start_coordinates(model, starts, outside)
+    eta = ratios(model, coords.eta0, strategy, eta_f, gamma)
+    paths = points_from_radii(model, coords.theta, eta, coords.rho)
+    # The starts at their own depth, with their (clamped) projections.
+    t0 = model.frames[0, :, 0]
+    depth = (starts - model.directrix[0]) @ t0
+    joined = coords.points + depth[:, None] * t0
+    return join_inside(model, paths, joined), joined
 
 
 def _flat_demos(model: GeneralizedCylinder) -> FloatArray:

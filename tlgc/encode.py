@@ -257,14 +257,13 @@ def _cover_leads(model: GeneralizedCylinder) -> GeneralizedCylinder:
     c, frame = model.directrix[:n_sec], model.frames[:n_sec]
     demos = model.trimmed_demos
     lead_in, lead_out = model.lead_samples
-    mask = lead_in | lead_out
-    pts = demos[mask]
+    rows, cols = np.nonzero(lead_in | lead_out)
+    pts = demos[rows, cols]
     # Most lie in an end section's sweep; the others are asked in full.
     ask = np.flatnonzero(_section_ratio.lead_ratio(model, pts) > 1.0)
     if len(ask):
-        r = _section_ratio.ratios(model, pts[ask], np.nonzero(mask)[1][ask])
+        r = _section_ratio.ratios(model, pts[ask], cols[ask])
         ask = ask[r > 1.0]
-    rows, cols = np.nonzero(mask)
     outside = np.zeros(demos.shape[:2], dtype=bool)
     outside[rows[ask], cols[ask]] = True
     found = (demos[outside & lead_in], demos[outside & lead_out])

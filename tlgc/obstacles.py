@@ -57,18 +57,15 @@ import numpy as np
 import numpy.typing as npt
 
 from tlgc import frames
-from tlgc.approach import check_depths, join_inside, join_start
-from tlgc.correspondence import Correspondence, demo_paths
+from tlgc.approach import check_depths, join_start
+from tlgc.correspondence import Correspondence, joined_paths
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import NoFeasibleReproduction
 from tlgc.generalize import deform_model, untrimmed_directrix
 from tlgc.polar import (
     Outside,
     Strategy,
-    points_from_radii,
-    ratios,
     section_offsets,
-    start_coordinates,
 )
 from tlgc.spheres import Sphere, as_spheres, bounding_sphere
 
@@ -285,16 +282,9 @@ def avoid(
     def unobstructed(
         current: GeneralizedCylinder, at: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
-        if correspondence == "demos":
-            paths, at, mixed = demo_paths(current, at, strategy, eta_f, gamma, outside)
-            return join_inside(current, paths, at, mixed), at
-        coords = start_coordinates(current, at, outside)
-        eta = ratios(current, coords.eta0, strategy, eta_f, gamma)
-        t0 = current.frames[0, :, 0]
-        depth = (at - current.directrix[0]) @ t0
-        joined = coords.points + depth[:, None] * t0
-        paths = points_from_radii(current, coords.theta, eta, coords.rho)
-        return join_inside(current, paths, joined), joined
+        return joined_paths(
+            current, at, strategy, eta_f, gamma, outside, correspondence
+        )
 
     out, starts = unobstructed(model, starts)
     _check_ends(model, starts, centres, reach)

@@ -34,14 +34,14 @@ import numpy.typing as npt
 
 from tlgc import _checks, reference
 from tlgc._inputs import as_point_batch
-from tlgc.approach import check_depths, join_inside
+from tlgc.approach import check_depths
 from tlgc.corrections import (
     Correction,
     apply_corrections,
     apply_orientation_corrections,
     as_corrections,
 )
-from tlgc.correspondence import CORRESPONDENCES, Correspondence, demo_paths
+from tlgc.correspondence import CORRESPONDENCES, Correspondence, joined_paths
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 from tlgc.obstacles import AVOIDANCE, Avoidance, avoid, check_clear
@@ -50,9 +50,6 @@ from tlgc.polar import (
     STRATEGIES,
     Outside,
     Strategy,
-    points_from_radii,
-    ratios,
-    start_coordinates,
 )
 from tlgc.poses import Poses, reproduce_orientations, tube_of
 from tlgc.quaternions import as_quaternions
@@ -247,19 +244,7 @@ def reproduce_unobstructed(
         Each path starts at its start (moved by ``outside="clamp"`` if it had to).
     """
     starts = check_depths(model, starts, outside)
-    if correspondence == "demos":
-        out, starts, mixed = demo_paths(model, starts, strategy, eta_f, gamma, outside)
-        return join_inside(model, out, starts, mixed)
-    coords = start_coordinates(model, starts, outside)
-    eta = ratios(model, coords.eta0, strategy, eta_f, gamma)
-    out = points_from_radii(model, coords.theta, eta, coords.rho)
-    return join_inside(model, out, polar_starts(model, starts, coords.points))
-
-
-def polar_starts(
-    model: GeneralizedCylinder, starts: FloatArray, projected: FloatArray
-) -> FloatArray:
-    """Return the starts (k, 3) at their own depth with their (clamped) projections."""
-    t0 = model.frames[0, :, 0]
-    depth = (starts - model.directrix[0]) @ t0
-    return np.asarray(projected + depth[:, None] * t0, dtype=np.float64)
+    paths, _ = joined_paths(
+        model, starts, strategy, eta_f, gamma, outside, correspondence
+    )
+    return paths
