@@ -28,13 +28,19 @@ run once for all the points that need them.
 
 from __future__ import annotations
 
-import itertools
-from dataclasses import dataclass
-
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
+from tlgc._section_planes import (
+    SLACK,
+    Planes,
+    along,
+    clip,
+    dot_rows,
+    pair_reach,
+    planes,
+    position,
+)
 from tlgc.cylinder import GeneralizedCylinder
 
 FloatArray = npt.NDArray[np.float64]
@@ -51,143 +57,9 @@ _STEPS = 16
 # settle most of them).
 _STEP_BLOCK = 32768
 _FIRST_STEPS = 2
-# Relative slack of the boundary (as tlgc.contains).
-_SLACK = 1e-9
 #: Points walked at once.
 CHUNK = 32768
-# Buckets of the lookup table per section (_position), and the fewest keys
-# worth it.
-_BUCKETS = 8
-_LOOKUP = 2048
-
-
-@dataclass(frozen=True)
-class Planes:
-    """The sections' planes and frames as table rows, for the walk.
-
-    Attributes
-    ----------
-    tangent : array, shape (5, n_sections)
-        Rows ``t_x, t_y, t_z, t . c, u``: each section's tangent, the dot of
-        its centre on it, [m], and the arc length of its centre, [m].
-    frame : array, shape (8, n_sections)
-        Rows ``n_x, b_x, n_y, b_y, n_z, b_z, n . c, b . c`` (normals and
-        binormals, the dots of the centres on them, [m]).
-    u : array, shape (n_sections,)
-        Arc length of each section's centre, [m].
-    centres : array, shape (n_sections, 3)
-    inner_u : array, shape (n_sections - 2,)
-        ``u[1:-1]``: its sorted position is the pair of a jump, clipped.
-    bounds : array, shape (n_sections,)
-        ``inner_u`` between ``-inf`` and ``inf``.
-    guess : array of int, shape (n_buckets + 1,)
-        Sorted position in ``bounds`` of the start of each of the
-        ``n_buckets`` equal steps of ``inner_u``'s span (:func:`_position`).
-    lowest, per_bucket : float
-        The span's start, [m], and buckets per metre.
-    """
-
-    tangent: FloatArray
-    frame: FloatArray
-    u: FloatArray
-    centres: FloatArray
-    inner_u: FloatArray
-    bounds: FloatArray
-    guess: IntArray
-    lowest: float
-    per_bucket: float
-
-    @property
-    def top(self) -> int:
-        """The last pair's index."""
-        return len(self.u) - 2
-
-
-def planes(model: GeneralizedCylinder) -> Planes:
-    """Return the :class:`Planes` of ``model`` (cached on it)."""
-    cached = model._cache.get("planes")
-    if isinstance(cached, Planes):
-        return cached
-    n_sec = model.sections.n_sections
-    c = np.ascontiguousarray(model.directrix[:n_sec])
-    frames = model.frames[:n_sec]
-    u = np.ascontiguousarray(model.arc_length[:n_sec], dtype=np.float64)
-    dots = [np.einsum("ij,ij->i", c, frames[:, :, a]) for a in range(3)]
-    tangent = np.vstack((frames[:, :, 0].T, dots[0], u))
-    frame = np.vstack(
-        [frames[:, a, b] for a in range(3) for b in (1, 2)] + [dots[1], dots[2]]
-    )
-    out = Planes(
-        np.ascontiguousarray(tangent),
-        np.ascontiguousarray(frame),
-        u,
-        c,
-        *lookup(np.ascontiguousarray(u[1:-1])),
-    )
-    model._cache["planes"] = out
-    return out
-
-
-def lookup(
-    inner_u: FloatArray,
-) -> tuple[FloatArray, FloatArray, IntArray, float, float]:
-    """Return the fields ``inner_u`` to ``per_bucket`` of :class:`Planes`."""
-    n_buckets = _BUCKETS * max(len(inner_u), 1)
-    lowest = float(inner_u[0]) if len(inner_u) else 0.0
-    span = float(inner_u[-1]) - lowest if len(inner_u) else 0.0
-    per_bucket = n_buckets / span if span > 0.0 else 0.0
-    edges = lowest + np.arange(n_buckets + 1) * (span / n_buckets)
-    bounds = np.concatenate(([-np.inf], inner_u, [np.inf]))
-    guess = np.searchsorted(inner_u, edges) + 1
-    return inner_u, bounds, guess, lowest, per_bucket
-
-
-def _reach(model: GeneralizedCylinder, p: Planes) -> FloatArray:
-    """Pair ``j``'s larger largest radius plus its step (s - 1,), [m] (cached)."""
-    cached = model._cache.get("pair_reach")
-    if isinstance(cached, np.ndarray):
-        return cached
-    sections = model.sections
-    vertices = getattr(sections, "coefs", None)
-    if sections.kind == "spline" and vertices is not None:
-        # Twice the farthest loop vertex (a piece's first point): sampling every
-        # loop finely costs more than all the searches. A pair beyond a reach
-        # too short would only be missed: a point it holds counts as outside.
-        rho_max = 2.0 * np.linalg.norm(vertices[:, :, 0, :], axis=-1).max(axis=1)
-    else:
-        rho_max = sections.max_radius()
-    steps = np.linalg.norm(np.diff(p.centres, axis=0), axis=1)
-    reach = (np.maximum(rho_max[:-1], rho_max[1:]) + steps) * (1.0 + _SLACK)
-    model._cache["pair_reach"] = reach
-    return np.asarray(reach, dtype=np.float64)
-
-
-def _along(p: Planes, x: FloatArray, j: IntArray) -> FloatArray:
-    """``t_j . x - t_j . c_j`` for rows ``x`` (3, m) and pairs ``j`` (m,) or (r, m).
-
-    Evaluated as ``((x_0 t_0 + x_1 t_1) + x_2 t_2) - t . c`` (the same numbers
-    for every layout of ``j``), in place on one gather of the table.
-    """
-    g = p.tangent[:4].take(j, axis=1)
-    return _dot_rows(g, x, j.ndim)
-
-
-def _dot_rows(g: FloatArray, x: FloatArray, ndim: int) -> FloatArray:
-    """``((g_0 x_0 + g_1 x_1) + g_2 x_2) - g_3`` of gathered rows ``g``, in place."""
-    xs = x.reshape((3,) + (1,) * (ndim - 1) + x.shape[1:])
-    g[:3] *= xs
-    out = g[0]
-    out += g[1]
-    out += g[2]
-    out -= g[3]
-    return out
-
-
-def _clip(j: IntArray, top: int) -> IntArray:
-    """``j`` clipped to ``[0, top]``, in place."""
-    np.maximum(j, 0, out=j)
-    np.minimum(j, top, out=j)
-    return j
+_FAR_BLOCK = 128
 
 
 def walk(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
@@ -203,7 +75,7 @@ def _walk(
     p: Planes, x: FloatArray, j: IntArray
 ) -> tuple[IntArray, FloatArray, FloatArray]:
     """:func:`walk`, and the signed distances (m,) to the pair's two planes."""
-    j = _jumps(p, x, _clip(np.array(j, dtype=np.intp), p.top))
+    j = _jumps(p, x, clip(np.array(j, dtype=np.intp), p.top))
     return _steps(p, x, j)
 
 
@@ -220,9 +92,9 @@ def _jumps(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
     before = jt
     for _ in range(_JUMPS):
         g = p.tangent.take(jt, axis=1)
-        f = _dot_rows(g, xt, 1)
+        f = dot_rows(g, xt, 1)
         f += g[4]
-        nxt = _position(p, f)
+        nxt = position(p, f)
         if rows is None:
             j[:] = nxt
         else:
@@ -234,31 +106,6 @@ def _jumps(p: Planes, x: FloatArray, j: IntArray) -> IntArray:
         rows = go if rows is None else rows.take(go)
         xt, before, jt = xt.take(go, axis=1), jt.take(go), nxt.take(go)
     return j
-
-
-def _position(p: Planes, key: FloatArray) -> IntArray:
-    """``np.searchsorted(p.inner_u, key)``, by a table's guess for many keys.
-
-    The guess, the position of the start of the key's bucket, is moved up
-    once; where that does not put the key between its neighbours in
-    ``bounds`` (``inner_u`` is not spread evenly enough there, or the key is
-    not a number) it is searched for.
-    """
-    if len(key) < _LOOKUP:
-        return np.searchsorted(p.inner_u, key)
-    b = key - p.lowest
-    b *= p.per_bucket
-    np.fmax(b, 0.0, out=b)
-    np.fmin(b, len(p.guess) - 1, out=b)
-    e = p.guess.take(b.astype(np.intp))
-    e += p.bounds.take(e) < key
-    ok = p.bounds.take(e) >= key
-    ok &= p.bounds.take(e - 1) < key
-    e -= 1
-    if not ok.all():
-        bad = np.flatnonzero(~ok)
-        e[bad] = np.searchsorted(p.inner_u, key[bad])
-    return e
 
 
 def _steps(
@@ -276,7 +123,7 @@ def _steps(
     distances to their two planes.
     """
     top = p.top
-    f0, f1 = _along(p, x, np.stack((j, j + 1)))
+    f0, f1 = along(p, x, np.stack((j, j + 1)))
     moving = ~(f0 * f1 <= 0.0)
     up = moving & (f1 > 0.0) & ~(f0 < 0.0) & (j < top)
     down = moving & ~(f1 > 0.0) & (f0 < 0.0) & (j > 0)
@@ -299,7 +146,7 @@ def _steps(
         offsets = np.arange(size)[:, None] * sign
         at = k + offsets  # the pair before each further step
         # Its plane beyond: k + 1 + i (up), k - i (down).
-        g = _along(p, xt, _clip(at + rising, top + 1))
+        g = along(p, xt, clip(at + rising, top + 1))
         ok = ~(np.concatenate((shared[None], g[:-1])) * g <= 0.0)
         ok &= sign * g > 0.0
         ok &= np.where(rising, at < top, at > 0)
@@ -336,19 +183,31 @@ def held(
     """
     p = planes(model)
     x = np.ascontiguousarray(points.T)
-    j = _clip(np.array(pairs, dtype=np.intp), p.top)
-    out = pair_ratio(model, p, x, j) <= 1.0
+    j = clip(np.array(pairs, dtype=np.intp), p.top)
+    out = _holds(model, p, x, j)
     rest = np.flatnonzero(~out)
     if len(rest):
         shift = np.array(_NEAR_PAIRS, dtype=np.intp)[:, None]
-        near = _clip((j[rest] + shift).ravel(), p.top)
+        near = clip((j[rest] + shift).ravel(), p.top)
         xs = np.tile(x.take(rest, axis=1), len(_NEAR_PAIRS))
-        ok = (pair_ratio(model, p, xs, near) <= 1.0).reshape(len(shift), -1)
-        out[rest] = ok.any(axis=0)
+        out[rest] = _holds(model, p, xs, near).reshape(len(shift), -1).any(axis=0)
         rest = rest[~out[rest]]
     if len(rest):
         out[rest] = lead_ratio(model, points[rest]) <= 1.0
     return np.asarray(out)
+
+
+def _holds(
+    model: GeneralizedCylinder, p: Planes, x: FloatArray, j: IntArray
+) -> npt.NDArray[np.bool_]:
+    """Whether pair ``j`` (m,) holds rows ``x`` (3, m): ratio only where between."""
+    f0, f1 = along(p, x, np.stack((j, j + 1)))
+    out = np.zeros(len(j), dtype=bool)
+    hit = np.flatnonzero(f0 * f1 <= 0.0)
+    if len(hit):
+        f = (f0.take(hit), f1.take(hit))
+        out[hit] = pair_ratio(model, p, x.take(hit, axis=1), j.take(hit), f) <= 1.0
+    return out
 
 
 def pair_ratio(
@@ -363,7 +222,7 @@ def pair_ratio(
     ``f``: the signed distances to the pairs' planes, if known.
     """
     both = np.stack((j, j + 1))
-    f0, f1 = f if f is not None else _along(p, x, both)
+    f0, f1 = f if f is not None else along(p, x, both)
     denom = f0 - f1
     s = np.divide(f0, denom, out=np.zeros_like(f0), where=denom != 0.0)
     # Local coordinates on both planes: rows (n, b), columns (j, j + 1).
@@ -383,7 +242,7 @@ def pair_ratio(
         rho_ends = sections.radius_at(both, np.arctan2(ly, lx))
     rho = (1.0 - s) * rho_ends[0]
     rho += s * rho_ends[1]
-    r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + _SLACK))
+    r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + SLACK))
     return np.where(f0 * f1 <= 0.0, r, np.inf)
 
 
@@ -436,8 +295,8 @@ def _around(
 ) -> FloatArray:
     """Smallest ratio (m,) of rows ``x`` (3, m) in the pairs within AROUND of ``j``."""
     shifts = np.array([s for s in range(-AROUND, AROUND + 1) if s != 0])
-    jj = _clip(j + shifts[:, None], p.top)
-    f0, f1 = _along(p, x, np.stack((jj, jj + 1)))
+    jj = clip(j + shifts[:, None], p.top)
+    f0, f1 = along(p, x, np.stack((jj, jj + 1)))
     out = np.full(jj.shape, np.inf)
     hit = np.flatnonzero(f0 * f1 <= 0.0)
     if len(hit):
@@ -453,32 +312,35 @@ def _around(
 def _any_pair_ratio(
     model: GeneralizedCylinder, p: Planes, points: FloatArray
 ) -> FloatArray:
-    """Smallest ratio (m,) over every pair within reach of each point (few points)."""
-    reach = _reach(model, p)
-    tree = model._cache.get("pair_tree")
-    if not isinstance(tree, cKDTree):
-        tree = model._cache["pair_tree"] = cKDTree(p.centres[:-1])
-    found = tree.query_ball_point(points, r=float(reach.max()))
-    counts = np.fromiter(map(len, found), dtype=np.intp, count=len(found))
+    """Smallest ratio (m,) over every pair within reach of each point (few points).
+
+    The pairs :func:`tlgc.contains` chooses: their planes hold the point, and
+    the point is within the pair's reach of its first centre. The signed
+    distances to every plane are taken for a block of :data:`_FAR_BLOCK`
+    points at a time, in :func:`tlgc._section_planes.along`'s order (the same numbers).
+    """
+    reach = pair_reach(model, p)
     out = np.full(len(points), np.inf)
-    total = int(counts.sum())
-    if total == 0:
-        return out
-    owner = np.repeat(np.arange(len(points)), counts)
-    j = np.fromiter(itertools.chain.from_iterable(found), dtype=np.intp, count=total)
-    # Only pairs whose planes hold the point have a finite ratio; test those
-    # first (the same pairs as the distance test first).
-    x = points.T.take(owner, axis=1)
-    f0, f1 = _along(p, x, np.stack((j, j + 1)))
-    hit = np.flatnonzero(f0 * f1 <= 0.0)
-    owner, j, f0, f1 = owner[hit], j[hit], f0[hit], f1[hit]
-    close = np.flatnonzero(
-        np.linalg.norm(points[owner] - p.centres[j], axis=1) <= reach[j]
-    )
-    if len(close):
-        x = points.T.take(owner[close], axis=1)
-        r = pair_ratio(model, p, x, j[close], (f0[close], f1[close]))
-        np.minimum.at(out, owner[close], r)
+    t = p.tangent[:4, :, None]
+    for lo in range(0, len(points), _FAR_BLOCK):
+        block = points[lo : lo + _FAR_BLOCK]
+        x = block.T
+        f = t[0] * x[0]
+        f += t[1] * x[1]
+        f += t[2] * x[2]
+        f -= t[3]
+        # Only pairs whose planes hold the point have a finite ratio.
+        j, owner = np.nonzero(f[:-1] * f[1:] <= 0.0)
+        close = np.flatnonzero(
+            np.linalg.norm(block[owner] - p.centres[j], axis=1) <= reach[j]
+        )
+        if len(close) == 0:
+            continue
+        j, owner = j[close], owner[close]
+        r = pair_ratio(
+            model, p, x.take(owner, axis=1), j, (f[j, owner], f[j + 1, owner])
+        )
+        np.minimum.at(out[lo : lo + _FAR_BLOCK], owner, r)
     return out
 
 
@@ -489,7 +351,7 @@ def lead_ratio(model: GeneralizedCylinder, x: FloatArray) -> FloatArray:
     for index, depth, sign in ((0, model.lead[0], -1.0), (last, model.lead[1], 1.0)):
         local = (x - model.directrix[index]) @ model.frames[index]
         along = sign * local[:, 0]
-        band = (along >= 0.0) & (along <= depth * (1.0 + _SLACK))
+        band = (along >= 0.0) & (along <= depth * (1.0 + SLACK))
         if not band.any():
             continue
         lx, ly = local[band, 1], local[band, 2]

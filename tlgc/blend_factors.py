@@ -53,7 +53,7 @@ from math import comb
 import numpy as np
 import numpy.typing as npt
 
-from tlgc import _section_ratio
+from tlgc import _section_planes, _section_ratio
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.fit import smoothing_half_width, upper_envelope
 
@@ -206,7 +206,7 @@ def demo_pairs(model: GeneralizedCylinder) -> IntArray:
     n, k = demos.shape[:2]
     x = np.ascontiguousarray(demos.reshape(-1, 3).T)
     start = np.tile(np.arange(k), n)
-    out = _section_ratio.walk(_section_ratio.planes(model), x, start).reshape(n, k)
+    out = _section_ratio.walk(_section_planes.planes(model), x, start).reshape(n, k)
     out.setflags(write=False)
     model._cache["demo_pairs"] = out
     return out

@@ -76,18 +76,21 @@ def keep_inside(
     if k == 0 or len(cols) == 0:
         return paths
     width = smoothing_half_width(model.n_points)
+    # The ratio of every sample that can leave (0: known inside); a round
+    # changes only the samples it moves, so only those are asked again.
+    ratio = np.zeros((k, n_points))
+    points = paths[:, cols].reshape(-1, 3)
+    hint = np.tile(cols, k)
+    if pairs is None:
+        ratio[:, cols] = _section_ratio.ratios(model, points, hint).reshape(k, -1)
+    else:
+        flat = np.zeros(len(points))
+        ask = np.flatnonzero(pairs.ravel() >= 0)
+        ask = ask[~_section_ratio.held(model, points[ask], pairs.ravel()[ask])]
+        if len(ask):
+            flat[ask] = _section_ratio.ratios(model, points[ask], hint[ask])
+        ratio[:, cols] = flat.reshape(k, -1)
     for round_ in range(ROUNDS + _EXTRA + 1):
-        points = paths[rows[:, None], cols].reshape(-1, 3)
-        hint = np.tile(cols, len(rows))
-        if round_ == 0 and pairs is not None:
-            flat = np.zeros(len(points))
-            ask = np.flatnonzero(pairs.ravel() >= 0)
-            ask = ask[~_section_ratio.held(model, points[ask], pairs.ravel()[ask])]
-            if len(ask):
-                flat[ask] = _section_ratio.ratios(model, points[ask], hint[ask])
-        else:
-            flat = _section_ratio.ratios(model, points, hint)
-        ratio = flat.reshape(len(rows), len(cols))
         out = ratio > 1.0
         leaving = np.flatnonzero(out.any(axis=1))
         if len(leaving) == 0:
@@ -97,16 +100,15 @@ def keep_inside(
             # Drawn out again and again by their neighbours' envelopes: onto
             # the directrix, these points alone.
             row, col = np.nonzero(out)
-            paths[rows[row], cols[col]] = model.directrix[cols[col]]
+            paths[rows[row], col] = model.directrix[col]
             break
         target = 0.0 if round_ >= ROUNDS - 1 else 1.0 - MARGIN * 2.0**round_
-        deficit = np.zeros((len(rows), n_points))
-        deficit[:, cols] = np.where(out, 1.0 - target / np.where(out, ratio, 1.0), 0.0)
+        deficit = np.where(out, 1.0 - target / np.where(out, ratio, 1.0), 0.0)
         keep = 1.0 - np.minimum(upper_envelope(deficit.T, width).T, 1.0)
         keep[:, 0] = 1.0
-        moved = np.flatnonzero((keep < 1.0).any(axis=0))
-        centre = model.directrix[moved]
-        part = paths[rows[:, None], moved]
-        paths[rows[:, None], moved] = centre + keep[:, moved, None] * (part - centre)
-        cols = np.union1d(cols, moved)
+        row, col = np.nonzero(keep < 1.0)
+        centre = model.directrix[col]
+        moved = centre + keep[row, col, None] * (paths[rows[row], col] - centre)
+        paths[rows[row], col] = moved
+        ratio[row, col] = _section_ratio.ratios(model, moved, col)
     return paths

@@ -146,6 +146,39 @@ def test_keep_inside_draws_a_leaving_path_in_and_keeps_its_start(
     np.testing.assert_array_equal(kept[0, far], pushed[0, far])
 
 
+def _assert_rows_drawn_in_as_alone(model: tlgc.GeneralizedCylinder) -> None:
+    # Three paths, two pushed out on different stretches, drawn in together:
+    # each comes back as it does drawn in alone, bit for bit.
+    paths = reproduce(model, _blends(model, 3, 8))
+    n = model.n_points
+    pushed = paths.copy()
+    for row, where in enumerate((slice(n // 5, n // 4), slice(2 * n // 3, n - 9))):
+        reach = 2.0 * model.sections.max_radius()[where]
+        pushed[row, where] = (
+            model.directrix[where] + reach[:, None] * model.frames[where, :, 1]
+        )
+    kept = keep_inside(model, pushed.copy())
+    assert _inside(model, kept).all()
+    for row in range(len(pushed)):
+        alone = keep_inside(model, pushed[row : row + 1].copy())
+        np.testing.assert_array_equal(kept[row : row + 1], alone)
+    np.testing.assert_array_equal(kept[2], paths[2])
+
+
+def test_keep_inside_draws_each_row_in_as_alone(
+    model: tlgc.GeneralizedCylinder,
+) -> None:
+    _assert_rows_drawn_in_as_alone(model)
+
+
+@needs_paper_data
+def test_keep_inside_draws_each_row_in_as_alone_on_pick_place() -> None:
+    # The draw used to rewrite every row at the samples any row moved, as
+    # c + 1 (x - c): on pick_place that changed other rows by round-off.
+    demos, trim = tlgc.data.load_paper_dataset("pick_place")
+    _assert_rows_drawn_in_as_alone(tlgc.encode(demos, trim=trim))
+
+
 @needs_paper_data
 def test_keep_inside_holds_a_path_whose_neighbours_its_draw_pushes_out() -> None:
     # reaching1's spline cylinder folds where the demos lie far apart in phase:

@@ -13,13 +13,14 @@ import pytest
 from scipy.spatial import cKDTree
 
 import tlgc
+from tlgc import _section_planes as sp
 from tlgc import _section_ratio as sr
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
 
-def _f(p: sr.Planes, x: FloatArray, j: IntArray, row: int = 0) -> FloatArray:
+def _f(p: sp.Planes, x: FloatArray, j: IntArray, row: int = 0) -> FloatArray:
     """``axis_j . x - dot_j`` in the reference's order (tangent, or n / b rows)."""
     if row == 0:
         a, d = p.tangent[:3], p.tangent[3]
@@ -28,7 +29,7 @@ def _f(p: sr.Planes, x: FloatArray, j: IntArray, row: int = 0) -> FloatArray:
     return x[0] * a[0, j] + x[1] * a[1, j] + x[2] * a[2, j] - d[j]
 
 
-def _walk(p: sr.Planes, x: FloatArray, j: IntArray) -> IntArray:
+def _walk(p: sp.Planes, x: FloatArray, j: IntArray) -> IntArray:
     j = np.clip(j, 0, p.top)
     todo = np.arange(x.shape[1])
     before = j.copy()
@@ -45,7 +46,7 @@ def _walk(p: sr.Planes, x: FloatArray, j: IntArray) -> IntArray:
     return _steps(p, x, j)
 
 
-def _steps(p: sr.Planes, x: FloatArray, j: IntArray) -> IntArray:
+def _steps(p: sp.Planes, x: FloatArray, j: IntArray) -> IntArray:
     todo = np.arange(x.shape[1])
     before = j.copy()
     for _ in range(sr._STEPS):
@@ -65,7 +66,7 @@ def _steps(p: sr.Planes, x: FloatArray, j: IntArray) -> IntArray:
 
 
 def _pair(
-    model: tlgc.GeneralizedCylinder, p: sr.Planes, x: FloatArray, j: IntArray
+    model: tlgc.GeneralizedCylinder, p: sp.Planes, x: FloatArray, j: IntArray
 ) -> FloatArray:
     f0, f1 = _f(p, x, j), _f(p, x, j + 1)
     denom = f0 - f1
@@ -75,14 +76,14 @@ def _pair(
     theta = np.arctan2(ly, lx)
     rho = (1.0 - s) * model.sections.radius_at(j, theta)
     rho += s * model.sections.radius_at(j + 1, theta)
-    r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + sr._SLACK))
+    r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + sp.SLACK))
     return np.where(f0 * f1 <= 0.0, r, np.inf)
 
 
 def _any_pair(
-    model: tlgc.GeneralizedCylinder, p: sr.Planes, points: FloatArray
+    model: tlgc.GeneralizedCylinder, p: sp.Planes, points: FloatArray
 ) -> FloatArray:
-    reach = sr._reach(model, p)
+    reach = sp.pair_reach(model, p)
     found = cKDTree(p.centres[:-1]).query_ball_point(points, r=float(reach.max()))
     out = np.full(len(points), np.inf)
     for i, pairs in enumerate(found):
@@ -98,7 +99,7 @@ def reference(
     model: tlgc.GeneralizedCylinder, points: FloatArray, hint: IntArray
 ) -> tuple[FloatArray, IntArray]:
     """:func:`tlgc._section_ratio.ratios_and_pairs` as first written."""
-    p = sr.planes(model)
+    p = sp.planes(model)
     x = np.ascontiguousarray(points.T)
     j = _walk(p, x, np.asarray(hint, dtype=np.intp).copy())
     best = _pair(model, p, x, j)
@@ -153,7 +154,7 @@ def test_same_pairs_and_ratios_as_the_reference(
     got_r, got_j = sr.ratios_and_pairs(reach_model, points, hint)
     np.testing.assert_array_equal(got_j, want_j)
     np.testing.assert_array_equal(got_r, want_r)
-    p = sr.planes(reach_model)
+    p = sp.planes(reach_model)
     x = np.ascontiguousarray(points.T)
     np.testing.assert_array_equal(sr.walk(p, x, hint), want_j)
     assert (want_r > 1.0).any()
@@ -163,7 +164,7 @@ def test_same_pairs_and_ratios_as_the_reference(
 def test_steps_as_one_at_a_time(reach_model: tlgc.GeneralizedCylinder) -> None:
     rng = np.random.default_rng(6)
     points, _ = _points(reach_model, rng, 4000)
-    p = sr.planes(reach_model)
+    p = sp.planes(reach_model)
     x = np.ascontiguousarray(points.T)
     settled = sr.walk(p, x, np.zeros(len(points), dtype=np.intp))
     # Starts up to twice the steps allowed away: some run out of steps.
@@ -211,12 +212,12 @@ def test_position_is_searchsorted(spread: str) -> None:
         inner = np.repeat(np.cumsum(rng.uniform(0.5, 1.0, 100)), 4)
     else:
         inner = np.array([1.0, 2.0])
-    model_planes = sr.Planes(
+    model_planes = sp.Planes(
         np.empty((5, 0)),
         np.empty((8, 0)),
         np.empty(0),
         np.empty((0, 3)),
-        *sr.lookup(inner),
+        *sp.lookup(inner),
     )
     keys = np.concatenate(
         (
@@ -228,7 +229,7 @@ def test_position_is_searchsorted(spread: str) -> None:
         )
     )
     np.testing.assert_array_equal(
-        sr._position(model_planes, keys), np.searchsorted(inner, keys)
+        sp.position(model_planes, keys), np.searchsorted(inner, keys)
     )
 
 
