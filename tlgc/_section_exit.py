@@ -71,8 +71,9 @@ def exit_points(
     span = q - origin
     length = np.linalg.norm(span, axis=1)
     d = span / length[:, None]
-    q_inside = _excess(model, q) < 0.0
-    start_ok = _excess(model, origin) < 0.0
+    # Both ends' tests in one call (a spline's radius costs per call).
+    ends = _excess(model, np.concatenate((q, origin))) < 0.0
+    q_inside, start_ok = ends[: len(q)], ends[len(q) :]
     # o + t d = a + s e, for every ray (rows) and edge (columns).
     denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
     w = a[None] - origin[:, None]

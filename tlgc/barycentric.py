@@ -280,11 +280,11 @@ def _anchor_inside(
     q = local[:, 1:]
     p = nearest[rows]
     centre = hull.points[:, 1:].mean(axis=0)
-    if not _section_exit.inside(model, centre[None])[0]:
+    # The centroid's, the starts' and the anchors' tests in one call.
+    held = _section_exit.inside(model, np.concatenate((centre[None], q, p)))
+    if not held[0]:
         return
-    fix = np.flatnonzero(
-        _section_exit.inside(model, q) & ~_section_exit.inside(model, p)
-    )
+    fix = np.flatnonzero(held[1 : 1 + len(q)] & ~held[1 + len(q) :])
     if len(fix) == 0:
         return
     origin = np.broadcast_to(centre, (len(fix), 2))
