@@ -68,7 +68,8 @@ def keep_inside(
     leave (default all); a sample the draw moves is checked from then on too.
     ``pairs`` (k, upto - 1): a section pair that likely holds each of samples
     ``1 .. upto - 1``, asked first (:func:`tlgc._section_ratio.held`); -1 for
-    a sample known to be inside.
+    a sample known to be inside. A sample a pair holds counts as inside (as for
+    :func:`tlgc.contains`) until a round moves it.
     """
     k, n_points, _ = paths.shape
     rows = np.arange(k)
