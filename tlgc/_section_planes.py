@@ -25,6 +25,7 @@ __all__ = [
     "dot_rows",
     "lookup",
     "pair_reach",
+    "plane_distances",
     "planes",
     "position",
 ]
@@ -160,6 +161,20 @@ def dot_rows(g: FloatArray, x: FloatArray, ndim: int) -> FloatArray:
     out += g[2]
     out -= g[3]
     return out
+
+
+def plane_distances(p: Planes, x: FloatArray) -> FloatArray:
+    """Signed distances (n_sections, m) of rows ``x`` (3, m) to every plane.
+
+    In :func:`dot_rows`' order (the numbers :func:`along` gives), without
+    gathering the table per point.
+    """
+    t = p.tangent[:4, :, None]
+    out = t[0] * x[0]
+    out += t[1] * x[1]
+    out += t[2] * x[2]
+    out -= t[3]
+    return np.asarray(out, dtype=np.float64)
 
 
 def clip(j: IntArray, top: int) -> IntArray:

@@ -38,6 +38,7 @@ from tlgc._section_planes import (
     clip,
     dot_rows,
     pair_reach,
+    plane_distances,
     planes,
     position,
 )
@@ -317,18 +318,14 @@ def _any_pair_ratio(
     The pairs :func:`tlgc.contains` chooses: their planes hold the point, and
     the point is within the pair's reach of its first centre. The signed
     distances to every plane are taken for a block of :data:`_FAR_BLOCK`
-    points at a time, in :func:`tlgc._section_planes.along`'s order (the same numbers).
+    points at a time (:func:`tlgc._section_planes.plane_distances`).
     """
     reach = pair_reach(model, p)
     out = np.full(len(points), np.inf)
-    t = p.tangent[:4, :, None]
     for lo in range(0, len(points), _FAR_BLOCK):
         block = points[lo : lo + _FAR_BLOCK]
         x = block.T
-        f = t[0] * x[0]
-        f += t[1] * x[1]
-        f += t[2] * x[2]
-        f -= t[3]
+        f = plane_distances(p, x)
         # Only pairs whose planes hold the point have a finite ratio.
         j, owner = np.nonzero(f[:-1] * f[1:] <= 0.0)
         close = np.flatnonzero(
