@@ -185,7 +185,7 @@ def held(
     p = planes(model)
     x = np.ascontiguousarray(points.T)
     j = clip(np.array(pairs, dtype=np.intp), p.top)
-    out = _holds(model, p, x, j)
+    out = _holds_or_next(model, p, x, j)
     rest = np.flatnonzero(~out)
     if len(rest):
         shift = np.array(_NEAR_PAIRS, dtype=np.intp)[:, None]
@@ -196,6 +196,29 @@ def held(
     if len(rest):
         out[rest] = lead_ratio(model, points[rest]) <= 1.0
     return np.asarray(out)
+
+
+def _holds_or_next(
+    model: GeneralizedCylinder, p: Planes, x: FloatArray, j: IntArray
+) -> npt.NDArray[np.bool_]:
+    """Whether pair ``j`` (m,), or ``j + 1`` where ``j`` does not bracket, holds ``x``.
+
+    Rows ``x`` (3, m). One gather of the three planes: a guessed pair is most
+    often the right one or one short (a point just past its second plane).
+    """
+    top = p.top
+    f = along(p, x, np.stack((j, j + 1, np.minimum(j + 2, top + 1))))
+    past = (f[0] * f[1] > 0.0) & (j < top)
+    if past.any():
+        j = j + past
+        f[0, past], f[1, past] = f[1, past], f[2, past]
+    out = np.zeros(len(j), dtype=bool)
+    f0, f1 = f[0], f[1]
+    hit = np.flatnonzero(f0 * f1 <= 0.0)
+    if len(hit):
+        fh = (f0.take(hit), f1.take(hit))
+        out[hit] = pair_ratio(model, p, x.take(hit, axis=1), j.take(hit), fh) <= 1.0
+    return out
 
 
 def _holds(

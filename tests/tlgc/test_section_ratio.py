@@ -254,3 +254,31 @@ def test_held_points_are_inside_and_guessed_pairs_hold_joined_paths(
     # Held means inside; the converse need not hold.
     assert not (held & ~inside).any()
     assert (sr.ratios(model, points[held], index[held]) <= 1.0).all()
+
+
+@pytest.mark.parametrize("section", ["circle", "ellipse", "spline"])
+def test_held_is_its_pairs_one_by_one(section: str) -> None:
+    # The guessed pair, then its neighbours, then the lead-in or lead-out, each
+    # asked on its own by the reference's ratio: held is their union. Guesses
+    # one pair short (the first pass also asks the next pair) and off by more.
+    demos = tlgc.data.synthetic_demos(
+        "reach", n_demos=5, n_points=200, rng=np.random.default_rng(8)
+    )
+    model = tlgc.encode(demos, cross_section=section)
+    p = sp.planes(model)
+    rng = np.random.default_rng(4)
+    index = rng.integers(0, model.n_points, 3000)
+    radius = model.sections.max_radius()[index]
+    points = model.directrix[index] + rng.normal(size=(3000, 3)) * radius[:, None]
+    guess = index + rng.choice([-1, 0, 1, 3, -7], 3000)
+    x = np.ascontiguousarray(points.T)
+    j = np.clip(guess, 0, p.top)
+    expected = _pair(model, p, x, j) <= 1.0
+    for shift in sr._NEAR_PAIRS:
+        expected |= _pair(model, p, x, np.clip(j + shift, 0, p.top)) <= 1.0
+    expected |= sr.lead_ratio(model, points) <= 1.0
+    got = sr.held(model, points, guess)
+    np.testing.assert_array_equal(got, expected)
+    # Both passes and the lead's are taken.
+    first = _pair(model, p, x, j) <= 1.0
+    assert (expected & ~first).sum() > 10
