@@ -33,6 +33,9 @@ _ROW_OFFSET = 8.0  # > 2 pi
 # block must fit in the cache, and be long enough that each pass pays for its
 # Python overhead (about 2 us a call).
 _CHUNK = 16384
+# Rays up to which one at a time in Python floats beats the ~100 numpy calls
+# of a block (about 2 us each, whatever its size).
+_FEW = 12
 # Newton converges quadratically from the tabulated guess; four steps reach
 # round-off on every section of the paper's datasets (tests check the residual).
 _NEWTON_STEPS = 4
@@ -221,6 +224,12 @@ def solve(
         return out
     flat = out.reshape(-1)
     i, r, c, s = index.ravel(), rel.ravel(), cos.ravel(), sin.ravel()
+    if len(flat) <= _FEW and np.isfinite(r).all():
+        flat[:] = [
+            _solve_one(tables, *ray)
+            for ray in zip(i.tolist(), r.tolist(), c.tolist(), s.tolist(), strict=True)
+        ]
+        return out
     work = _workspace(min(len(flat), _CHUNK))
     for lo in range(0, len(flat), _CHUNK):
         hi = lo + _CHUNK
@@ -376,3 +385,65 @@ def _solve(
     np.multiply(r, s, out=r)
     np.add(r, r0, out=r)
     return r
+
+
+def _solve_one(
+    tables: RayTables, index: int, rel: float, cos: float, sin: float
+) -> float:
+    """:func:`_solve` of one ray, in Python floats: the same operations in order.
+
+    Python's float arithmetic is the same IEEE double arithmetic as numpy's
+    (no fused operations), so the result is the same to the bit; the clip and
+    the division follow numpy's rules for equal operands, zeros and
+    not-a-numbers. ``rel`` is finite.
+    """
+    width, m_max = tables.width, tables.m_max
+    pieces = tables.uniform_pieces
+    if pieces:
+        piece = min(int(rel * (pieces / _TWO_PI)), pieces - 1)
+        at = piece + m_max * index
+        sub = sum(rel >= float(knots[at]) for knots in tables.inner_knots)
+        flat = piece * KNOTS_PER_PIECE + width * index + sub
+    else:
+        found = int(
+            np.searchsorted(tables.search_keys, rel + _ROW_OFFSET * index, "right")
+        )
+        top = int(tables.n_pieces[index]) * KNOTS_PER_PIECE - 1
+        column = min(max(found - 1 - width * index, 0), top)
+        sub = column % KNOTS_PER_PIECE
+        at = column // KNOTS_PER_PIECE + m_max * index
+        flat = column + width * index
+    a0 = float(tables.table[flat])
+    frac = _clip(_divide(rel - a0, float(tables.table[flat + 1]) - a0), 0.0, 1.0)
+    length = float(tables.lengths[at])
+    s = (sub + frac) / KNOTS_PER_PIECE * length
+    cx0, cx1, cx2, cx3, cy0, cy1, cy2, cy3 = tables.packed_coefs[:, at].tolist()
+    g0, g1 = cos * cy0 - sin * cx0, cos * cy1 - sin * cx1
+    g2, g3 = cos * cy2 - sin * cx2, cos * cy3 - sin * cx3
+    h2, h3 = g2 * 2.0, g3 * 3.0
+    for _ in range(_NEWTON_STEPS):
+        g = ((g3 * s + g2) * s + g1) * s + g0
+        dg = (h3 * s + h2) * s + g1
+        s = _clip(s - (g / dg if dg > 0.0 else 0.0), 0.0, length)
+    r0, r1 = cos * cx0 + sin * cy0, cos * cx1 + sin * cy1
+    r2, r3 = cos * cx2 + sin * cy2, cos * cx3 + sin * cy3
+    return ((r3 * s + r2) * s + r1) * s + r0
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.minimum(np.maximum(x, lo), hi)`` of floats.
+
+    As numpy's: the second operand where they are equal (so ``-0.0`` against
+    ``0.0`` gives ``0.0``), and a not-a-number stays.
+    """
+    x = x if x > lo or x != x else lo
+    return x if x < hi or x != x else hi
+
+
+def _divide(a: float, b: float) -> float:
+    """Return ``a / b`` as numpy divides floats (a zero divisor: infinity or nan)."""
+    if b != 0.0:
+        return a / b
+    if a != a or a == 0.0:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)

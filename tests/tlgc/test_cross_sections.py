@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 
 import tlgc
+from tlgc import _spline_rays
 from tlgc.spline_sections import _knot_table
 
 
@@ -45,6 +48,51 @@ def test_spline_queries_agree_whatever_the_layout(
     # Along a direction vector: the same ray, to round-off.
     x, y = 3.0 * np.cos(theta), 3.0 * np.sin(theta)
     np.testing.assert_allclose(sections.radius_toward(rows, x, y), by_rows, rtol=1e-12)
+
+
+@pytest.mark.parametrize("table", ["uniform", "searched"])
+def test_few_rays_are_the_blocks_rays_to_the_bit(
+    reach_demos: list[np.ndarray], table: str
+) -> None:
+    # A handful of rays is solved one at a time in Python floats: the same
+    # numbers as the numpy block, on both knot lookups (equally spaced breaks,
+    # and the sorted search a sheared table needs), at knots and at the start.
+    sections = tlgc.encode(reach_demos, cross_section="spline").sections
+    assert isinstance(sections, tlgc.SplineSections)
+    n = sections.n_sections
+    if table == "searched":
+        sections = sections.transformed(_shear(n))
+    assert bool(sections._tables.uniform_pieces) == (table == "uniform")
+    rng = np.random.default_rng(4)
+    index = rng.integers(0, n, 3000)
+    theta = rng.uniform(-7.0, 7.0, 3000)
+    theta[:200] = (
+        sections.start_angle[index[:200]]
+        + sections.knot_angles[
+            index[:200], rng.integers(0, sections.knot_angles.shape[1], 200)
+        ]
+    )
+    theta[200:210] = sections.start_angle[index[200:210]]
+    block = sections.radius_at(index, theta)
+    assert len(block) > _spline_rays._FEW
+    sizes = np.resize([1, 2, 5, _spline_rays._FEW], 3000)
+    edges = np.concatenate(([0], np.cumsum(sizes)))
+    edges = edges[edges <= 3000]
+    few = [sections.radius_at(index[a:b], theta[a:b]) for a, b in pairwise(edges)]
+    np.testing.assert_array_equal(np.concatenate(few), block[: edges[-1]])
+
+
+def test_one_ray_clips_and_divides_as_numpy() -> None:
+    values = [-1.5, -0.0, 0.0, 0.5, 1.0, 2.0, np.inf, -np.inf, np.nan]
+    for x in values:
+        expected = float(np.minimum(np.maximum(x, 0.0), 1.0))
+        got = _spline_rays._clip(x, 0.0, 1.0)
+        assert np.array_equal(got, expected, equal_nan=True)
+        assert np.signbit(got) == np.signbit(expected)
+        for b in values:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                quotient = float(np.divide(x, b))
+            assert np.array_equal(_spline_rays._divide(x, b), quotient, equal_nan=True)
 
 
 def _shear(n: int) -> np.ndarray:
