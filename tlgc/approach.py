@@ -117,7 +117,7 @@ def join_inside(
     paths, moved, v = _join(model, paths, starts)
     rows = np.flatnonzero(whole)
     if len(rows):
-        paths[rows] = keep_inside(model, paths[rows])
+        keep_inside(model, paths, rows=rows)
     part = ~whole[moved]
     if part.any():
         # Samples 1 .. reach - 1 (the start does not move) took P at v[:, 2:],
@@ -128,7 +128,7 @@ def join_inside(
         u = model.arc_length[: paths.shape[1]]
         pairs = np.searchsorted(u, v, side="right") - 1
         pairs[v == u[1 : v.shape[1] + 1]] = -1
-        paths[rows] = keep_inside(model, paths[rows], v.shape[1] + 1, pairs)
+        keep_inside(model, paths, v.shape[1] + 1, pairs, rows)
     return paths
 
 

@@ -60,37 +60,45 @@ def keep_inside(
     paths: FloatArray,
     upto: int | None = None,
     pairs: IntArray | None = None,
+    rows: IntArray | None = None,
 ) -> FloatArray:
-    """Return ``paths`` (k, K, 3), each drawn into the cylinder where it leaves it.
+    """Return ``paths`` (n, K, 3), each drawn into the cylinder where it leaves it.
 
     Rows that stay inside are not touched; the others are changed in place,
-    only at the samples the draw moves. ``upto``: only the samples before it can
-    leave (default all); a sample the draw moves is checked from then on too.
-    ``pairs`` (k, upto - 1): a section pair that likely holds each of samples
-    ``1 .. upto - 1``, asked first (:func:`tlgc._section_ratio.held`); -1 for
-    a sample known to be inside. A sample a pair holds counts as inside (as for
-    :func:`tlgc.contains`) until a round moves it.
+    only at the samples the draw moves. ``rows`` (k,): the rows to hold
+    (default all); the others are not looked at. ``upto``: only the samples
+    before it can leave (default all); a sample the draw moves is checked from
+    then on too. ``pairs`` (k, upto - 1): a section pair that likely holds each
+    of samples ``1 .. upto - 1`` of those rows, asked first
+    (:func:`tlgc._section_ratio.held`); -1 for a sample known to be inside. A
+    sample a pair holds counts as inside (as for :func:`tlgc.contains`) until a
+    round moves it.
     """
-    k, n_points, _ = paths.shape
-    rows = np.arange(k)
-    cols = np.arange(1, n_points if upto is None else min(upto, n_points))
+    n_points = paths.shape[1]
+    rows = np.arange(len(paths)) if rows is None else np.asarray(rows, dtype=np.intp)
+    k = len(rows)
+    stop = n_points if upto is None else min(upto, n_points)
+    cols = np.arange(1, stop)
     if k == 0 or len(cols) == 0:
         return paths
     width = smoothing_half_width(model.n_points)
     # The ratio of every sample that can leave (0: known inside); a round
     # changes only the samples it moves, so only those are asked again.
     ratio = np.zeros((k, n_points))
-    points = paths[:, cols].reshape(-1, 3)
+    # Rows by an index array, samples by a slice: one contiguous copy (an index
+    # array on the middle axis would make a transposed copy that the reshape
+    # copies again, for 1000 paths about 75 ms against 8 ms on these VMs).
+    points = paths[rows, 1:stop].reshape(-1, 3)
     hint = np.tile(cols, k)
     if pairs is None:
-        ratio[:, cols] = _section_ratio.ratios(model, points, hint).reshape(k, -1)
+        ratio[:, 1:stop] = _section_ratio.ratios(model, points, hint).reshape(k, -1)
     else:
         flat = np.zeros(len(points))
         ask = np.flatnonzero(pairs.ravel() >= 0)
         ask = ask[~_section_ratio.held(model, points[ask], pairs.ravel()[ask])]
         if len(ask):
             flat[ask] = _section_ratio.ratios(model, points[ask], hint[ask])
-        ratio[:, cols] = flat.reshape(k, -1)
+        ratio[:, 1:stop] = flat.reshape(k, -1)
     for round_ in range(ROUNDS + _EXTRA + 1):
         out = ratio > 1.0
         leaving = np.flatnonzero(out.any(axis=1))

@@ -163,6 +163,11 @@ def _assert_rows_drawn_in_as_alone(model: tlgc.GeneralizedCylinder) -> None:
         alone = keep_inside(model, pushed[row : row + 1].copy())
         np.testing.assert_array_equal(kept[row : row + 1], alone)
     np.testing.assert_array_equal(kept[2], paths[2])
+    # Chosen rows, in place: those as drawn in together, the others untouched.
+    chosen = pushed.copy()
+    assert keep_inside(model, chosen, rows=np.array([1, 2])) is chosen
+    np.testing.assert_array_equal(chosen[1:], kept[1:])
+    np.testing.assert_array_equal(chosen[0], pushed[0])
 
 
 def test_keep_inside_draws_each_row_in_as_alone(
