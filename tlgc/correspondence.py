@@ -236,7 +236,16 @@ def demo_paths(
             model, theta, np.broadcast_to(eta, (len(edge), model.n_points))
         )
         b = beta[edge, None, None]
-        paths[edge] = (1.0 - b) * paths[edge] + b * polar
+        # (1 - b) D + b G, in place (a batch's paths are tens of megabytes).
+        polar *= b
+        if len(edge) == len(paths):
+            paths *= 1.0 - b
+            paths += polar
+        else:
+            part = paths[edge]
+            part *= 1.0 - b
+            part += polar
+            paths[edge] = part
     return paths, starts, beta > 0.0
 
 
