@@ -170,7 +170,7 @@ def _join(
     depth = offset[moved] @ t0
     # P(v) of every moved path at v = u_i + sigma_i z (and at v = z), at once.
     v = np.concatenate((depth[:, None], u[None, :reach] + sigma * depth[:, None]), 1)
-    along = _along(paths[moved], u, t0, v)
+    along = _along(paths, moved, u, t0, v)
     rest = starts[moved] - along[:, 0]
     paths[moved, :reach] = along[:, 1:] + sigma[..., None] * rest[:, None]
     paths[moved, 0] = starts[moved]
@@ -178,16 +178,24 @@ def _join(
 
 
 def _along(
-    paths: FloatArray, u: FloatArray, t0: FloatArray, v: FloatArray
+    paths: FloatArray,
+    rows: npt.NDArray[np.intp],
+    u: FloatArray,
+    t0: FloatArray,
+    v: FloatArray,
 ) -> FloatArray:
-    """``P(v)`` (k, m, 3) of paths (k, K, 3) at arc lengths ``v`` (k, m)."""
+    """``P(v)`` (k, m, 3) of rows ``rows`` (k,) of paths (n, K, 3) at ``v`` (k, m).
+
+    ``v`` are arc lengths; only the samples it takes are read (no copy of the
+    rows).
+    """
     j = np.clip(np.searchsorted(u, v, side="right") - 1, 0, len(u) - 2)
     step = u[j + 1] - u[j]
     frac = np.divide(v - u[j], step, out=np.zeros_like(v), where=step > 0.0)
     frac = np.clip(frac, 0.0, 1.0)[..., None]
-    rows = np.arange(len(paths))[:, None]
+    rows = rows[:, None]
     inner = (1.0 - frac) * paths[rows, j] + frac * paths[rows, j + 1]
     behind = v < 0.0
-    first = np.broadcast_to(paths[:, :1], inner.shape)
+    first = np.broadcast_to(paths[rows, 0], inner.shape)
     inner[behind] = first[behind] + v[behind, None] * t0
     return np.asarray(inner, dtype=np.float64)
