@@ -279,12 +279,14 @@ def _blend(
         lam = _concentration_along(target, diff, a[:, active], n)
     if len(active):
         scale = np.power(lam, factors.pull[active]) * factors.squeeze[active]
-        c = model.directrix[active]
-        part = paths[:, active]
-        part -= c
-        part *= scale[..., None]
-        part += c
-        paths[:, active] = part
+        # The active samples come in a few runs: each a view, drawn in place.
+        breaks = np.flatnonzero(np.diff(active) > 1) + 1
+        for lo, hi in zip(np.r_[0, breaks], np.r_[breaks, len(active)], strict=True):
+            run = slice(int(active[lo]), int(active[hi - 1]) + 1)
+            part, c = paths[:, run], model.directrix[run]
+            part -= c
+            part *= scale[:, lo:hi, None]
+            part += c
     return paths
 
 
