@@ -28,6 +28,8 @@ VERTICES = 1024
 #: Relative half-width of the bracket the bisection refines.
 BRACKET = 1e-3
 _BISECTIONS = 40
+# Rays cut with every edge at once: (rays, VERTICES) arrays of half a megabyte.
+_RAYS = 64
 
 
 def _excess(model: GeneralizedCylinder, x: FloatArray) -> FloatArray:
@@ -66,23 +68,18 @@ def exit_points(
     q_inside : array of bool, shape (k,)
         Whether ``q`` lies inside the section.
     """
-    poly = _polygon(model)
-    a, e = poly[:-1], np.diff(poly, axis=0)
     span = q - origin
     length = np.linalg.norm(span, axis=1)
     d = span / length[:, None]
     # Both ends' tests in one call (a spline's radius costs per call).
     ends = _excess(model, np.concatenate((q, origin))) < 0.0
     q_inside, start_ok = ends[: len(q)], ends[len(q) :]
-    # o + t d = a + s e, for every ray (rows) and edge (columns).
-    denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
-    w = a[None] - origin[:, None]
-    safe = np.where(denom == 0.0, np.inf, denom)
-    t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / safe
-    s = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / safe
-    hit = (s >= 0.0) & (s <= 1.0) & (t > 0.0)
-    beyond = hit & (t >= np.where(q_inside, length, 0.0)[:, None])
-    first = np.where(beyond, t, np.inf).min(axis=1)
+    # Blocks of rays whose (rays, edges) arrays stay in the cache.
+    near = np.where(q_inside, length, 0.0)
+    first = np.empty(len(q))
+    for lo in range(0, len(q), _RAYS):
+        block = slice(lo, lo + _RAYS)
+        first[block] = _first_crossing(model, origin[block], d[block], near[block])
     # q inside but no crossing beyond it (the table's chords): its own distance.
     first = np.where(np.isfinite(first), first, length)
     out = np.flatnonzero(~q_inside & start_ok)
@@ -91,6 +88,26 @@ def exit_points(
     exit_ = origin + first[:, None] * d
     reach = np.where(start_ok, first, np.inf)
     return exit_, reach, q_inside
+
+
+def _first_crossing(
+    model: GeneralizedCylinder, origin: FloatArray, d: FloatArray, near: FloatArray
+) -> FloatArray:
+    """Nearest ``t >= near`` (k,) at which ``origin + t d`` crosses the polygon.
+
+    ``inf`` where no crossing is that far.
+    """
+    poly = _polygon(model)
+    a, e = poly[:-1], np.diff(poly, axis=0)
+    # o + t d = a + s e, for every ray (rows) and edge (columns).
+    denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+    w = a[None] - origin[:, None]
+    safe = np.where(denom == 0.0, np.inf, denom)
+    t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / safe
+    s = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / safe
+    hit = (s >= 0.0) & (s <= 1.0) & (t > 0.0)
+    beyond = hit & (t >= near[:, None])
+    return np.asarray(np.where(beyond, t, np.inf).min(axis=1), dtype=np.float64)
 
 
 def inside(model: GeneralizedCylinder, x: FloatArray) -> BoolArray:
