@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -134,6 +134,34 @@ class RayTables:
             width=width,
             m_max=m_max,
             uniform_pieces=uniform,
+        )
+
+    def scaled(self, factor: FloatArray) -> RayTables:
+        """Return the tables of the loops scaled by ``factor`` (n,) about their origins.
+
+        The same arrays as :meth:`of` on the scaled pieces (each coefficient is
+        multiplied by its loop's factor once either way); the rest is shared.
+        """
+        per_piece = np.repeat(np.asarray(factor, dtype=np.float64), self.m_max)
+        return replace(self, packed_coefs=self.packed_coefs * per_piece)
+
+    def rows(self, lo: int, hi: int) -> RayTables | None:
+        """Return the tables of loops ``lo .. hi - 1`` (views), as :meth:`of` has them.
+
+        None for a table off equally spaced rays, whose search keys :meth:`of`
+        offsets by the loops' new positions.
+        """
+        if not self.uniform_pieces:
+            return None
+        w, m = self.width, self.m_max
+        return replace(
+            self,
+            table=self.table[lo * w : hi * w],
+            inner_knots=[knots[lo * m : hi * m] for knots in self.inner_knots],
+            lengths=self.lengths[lo * m : hi * m],
+            packed_coefs=self.packed_coefs[:, lo * m : hi * m],
+            start_angle=self.start_angle[lo:hi],
+            n_pieces=self.n_pieces[lo:hi],
         )
 
 

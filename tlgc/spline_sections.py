@@ -328,14 +328,25 @@ class SplineSections:
         )
 
     def select(self, rows: slice | IntArray) -> SplineSections:
-        """Return the sections at ``rows``."""
-        return SplineSections(
-            self.breaks[rows].copy(),
-            self.coefs[rows].copy(),
-            self.n_pieces[rows].copy(),
-            self.knot_angles[rows].copy(),
-            self.start_angle[rows].copy(),
+        """Return the sections at ``rows``.
+
+        A range of rows shares the (read-only) arrays and keeps the ray tables
+        already built for these sections (their rows, as a fresh build would
+        make them).
+        """
+        out = SplineSections(
+            self.breaks[rows],
+            self.coefs[rows],
+            self.n_pieces[rows],
+            self.knot_angles[rows],
+            self.start_angle[rows],
         )
+        if "_tables" in self.__dict__ and isinstance(rows, slice):
+            lo, hi, step = rows.indices(self.n_sections)
+            tables = self._tables.rows(lo, max(hi, lo)) if step == 1 else None
+            if tables is not None:
+                out.__dict__["_tables"] = tables
+        return out
 
     def scaled(self, factor: FloatArray) -> SplineSections:
         """Return the sections scaled by ``factor`` (n_sections,) about the origins."""
@@ -346,9 +357,12 @@ class SplineSections:
             return SplineSections._table_pending(
                 self.breaks, coefs, self.n_pieces, self.start_angle, self._pending
             )
-        return SplineSections(
+        out = SplineSections(
             self.breaks, coefs, self.n_pieces, self.knot_angles, self.start_angle
         )
+        if "_tables" in self.__dict__:
+            out.__dict__["_tables"] = self._tables.scaled(factor)
+        return out
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         """Return the defining arrays."""

@@ -82,6 +82,46 @@ def test_few_rays_are_the_blocks_rays_to_the_bit(
     np.testing.assert_array_equal(np.concatenate(few), block[: edges[-1]])
 
 
+def _assert_fresh_tables(sections: tlgc.SplineSections) -> None:
+    tables = sections.__dict__["_tables"]  # kept from the sections it came from
+    fresh = _spline_rays.RayTables.of(
+        sections.breaks,
+        sections.coefs,
+        sections.n_pieces,
+        sections.knot_angles,
+        sections.start_angle,
+    )
+    for field in ("table", "lengths", "packed_coefs", "search_keys", "start_angle"):
+        np.testing.assert_array_equal(getattr(tables, field), getattr(fresh, field))
+    np.testing.assert_array_equal(tables.n_pieces, fresh.n_pieces)
+    for kept, built in zip(tables.inner_knots, fresh.inner_knots, strict=True):
+        np.testing.assert_array_equal(kept, built)
+    assert (tables.width, tables.m_max, tables.uniform_pieces) == (
+        fresh.width,
+        fresh.m_max,
+        fresh.uniform_pieces,
+    )
+
+
+def test_scaled_and_selected_sections_keep_the_tables_a_build_makes(
+    reach_demos: list[np.ndarray],
+) -> None:
+    # encode fits, scales and selects the sections after the fit has built
+    # their ray tables: those are carried over, the same as built afresh.
+    sections = tlgc.encode(reach_demos, cross_section="spline").sections
+    assert isinstance(sections, tlgc.SplineSections)
+    _assert_fresh_tables(sections)
+    n = sections.n_sections
+    scaled = sections.scaled(np.linspace(0.5, 2.0, n))
+    _assert_fresh_tables(scaled)
+    _assert_fresh_tables(scaled.select(slice(3, n - 5)))
+    # Rows by an index array, or sheared (searched) tables: built on first use.
+    assert "_tables" not in sections.select(np.arange(0, n, 2)).__dict__
+    sheared = sections.transformed(_shear(n))
+    sheared.radius_at(np.array([0]), np.array([0.3]))
+    assert "_tables" not in sheared.select(slice(0, 10)).__dict__
+
+
 def test_one_ray_clips_and_divides_as_numpy() -> None:
     values = [-1.5, -0.0, 0.0, 0.5, 1.0, 2.0, np.inf, -np.inf, np.nan]
     for x in values:
