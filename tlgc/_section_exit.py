@@ -75,11 +75,13 @@ def exit_points(
     ends = _excess(model, np.concatenate((q, origin))) < 0.0
     q_inside, start_ok = ends[: len(q)], ends[len(q) :]
     # Blocks of rays whose (rays, edges) arrays stay in the cache.
+    poly = _polygon(model)
+    edges = poly[:-1], np.diff(poly, axis=0)
     near = np.where(q_inside, length, 0.0)
     first = np.empty(len(q))
     for lo in range(0, len(q), _RAYS):
         block = slice(lo, lo + _RAYS)
-        first[block] = _first_crossing(model, origin[block], d[block], near[block])
+        first[block] = _first_crossing(edges, origin[block], d[block], near[block])
     # q inside but no crossing beyond it (the table's chords): its own distance.
     first = np.where(np.isfinite(first), first, length)
     out = np.flatnonzero(~q_inside & start_ok)
@@ -91,14 +93,17 @@ def exit_points(
 
 
 def _first_crossing(
-    model: GeneralizedCylinder, origin: FloatArray, d: FloatArray, near: FloatArray
+    edges: tuple[FloatArray, FloatArray],
+    origin: FloatArray,
+    d: FloatArray,
+    near: FloatArray,
 ) -> FloatArray:
     """Nearest ``t >= near`` (k,) at which ``origin + t d`` crosses the polygon.
 
+    ``edges``: the polygon's vertices and edge vectors (VERTICES, 2) each;
     ``inf`` where no crossing is that far.
     """
-    poly = _polygon(model)
-    a, e = poly[:-1], np.diff(poly, axis=0)
+    a, e = edges
     # o + t d = a + s e, for every ray (rows) and edge (columns).
     denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
     w = a[None] - origin[:, None]

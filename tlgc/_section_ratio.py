@@ -212,13 +212,7 @@ def _holds_or_next(
     if past.any():
         j = j + past
         f[0, past], f[1, past] = f[1, past], f[2, past]
-    out = np.zeros(len(j), dtype=bool)
-    f0, f1 = f[0], f[1]
-    hit = np.flatnonzero(f0 * f1 <= 0.0)
-    if len(hit):
-        fh = (f0.take(hit), f1.take(hit))
-        out[hit] = pair_ratio(model, p, x.take(hit, axis=1), j.take(hit), fh) <= 1.0
-    return out
+    return _holds_between(model, p, x, j, f[0], f[1])
 
 
 def _holds(
@@ -226,6 +220,18 @@ def _holds(
 ) -> npt.NDArray[np.bool_]:
     """Whether pair ``j`` (m,) holds rows ``x`` (3, m): ratio only where between."""
     f0, f1 = along(p, x, np.stack((j, j + 1)))
+    return _holds_between(model, p, x, j, f0, f1)
+
+
+def _holds_between(
+    model: GeneralizedCylinder,
+    p: Planes,
+    x: FloatArray,
+    j: IntArray,
+    f0: FloatArray,
+    f1: FloatArray,
+) -> npt.NDArray[np.bool_]:
+    """:func:`_holds` given the signed distances (m,) to the pairs' two planes."""
     out = np.zeros(len(j), dtype=bool)
     hit = np.flatnonzero(f0 * f1 <= 0.0)
     if len(hit):
