@@ -265,11 +265,7 @@ def pair_ratio(
     local -= g[6:]
     lx = (1.0 - s) * local[0, 0] + s * local[0, 1]
     ly = (1.0 - s) * local[1, 0] + s * local[1, 1]
-    sections = model.sections
-    if sections.kind == "circle":
-        rho_ends = sections.radius_at(both, s)  # whatever the angle
-    else:
-        rho_ends = sections.radius_at(both, np.arctan2(ly, lx))
+    rho_ends = model.sections.radius_toward(both, lx, ly)
     rho = (1.0 - s) * rho_ends[0]
     rho += s * rho_ends[1]
     r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + SLACK))
@@ -381,8 +377,8 @@ def lead_ratio(model: GeneralizedCylinder, x: FloatArray) -> FloatArray:
         if not band.any():
             continue
         lx, ly = local[band, 1], local[band, 2]
-        rho = model.sections.radius_at(
-            np.full(len(lx), index, dtype=np.intp), np.arctan2(ly, lx)
+        rho = model.sections.radius_toward(
+            np.full(len(lx), index, dtype=np.intp), lx, ly
         )
         out[band] = np.minimum(out[band], np.hypot(lx, ly) / rho)
     return out

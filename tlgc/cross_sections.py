@@ -21,12 +21,13 @@ Three kinds (paper §3.2, §4.1.2):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar, Literal, Protocol, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
 
-from tlgc.spline_sections import KNOTS_PER_PIECE, SplineSections
+from tlgc.spline_sections import KNOTS_PER_PIECE, SplineSections, direction
 
 __all__ = [
     "KNOTS_PER_PIECE",
@@ -74,6 +75,17 @@ class CrossSections(Protocol):
         -------
         rho : array, shape (...)
             Boundary distance, [m].
+        """
+        ...
+
+    def radius_toward(
+        self, index: IntArray, x: FloatArray, y: FloatArray
+    ) -> FloatArray:
+        """Distance from ``c_i`` to the boundary along the direction of ``(x, y)``.
+
+        :meth:`radius_at` at ``arctan2(y, x)`` to round-off, without the angle
+        (a zero vector: angle 0). ``index``, ``x`` and ``y`` broadcast; the
+        result has their broadcast shape, [m].
         """
         ...
 
@@ -169,6 +181,14 @@ class CircleSections:
         """Distance to the boundary: ``R_i`` whatever the angle."""
         return np.asarray(self.radii[index], dtype=np.float64)
 
+    def radius_toward(
+        self, index: IntArray, x: FloatArray, y: FloatArray
+    ) -> FloatArray:
+        """``R_i`` whatever the direction (the broadcast shape)."""
+        rho = self.radii[index]
+        shape = np.broadcast_shapes(rho.shape, np.shape(x), np.shape(y))
+        return rho if rho.shape == shape else np.broadcast_to(rho, shape).copy()
+
     def radius_grid(self, theta: FloatArray) -> FloatArray:
         """``R_i`` for every angle, shape (k, n_sections)."""
         return np.tile(self.radii, (len(theta), 1))
@@ -223,6 +243,35 @@ class EllipseSections:
             1.0 / np.sqrt((np.cos(delta) / a) ** 2 + (np.sin(delta) / b) ** 2),
             dtype=np.float64,
         )
+
+    def radius_toward(
+        self, index: IntArray, x: FloatArray, y: FloatArray
+    ) -> FloatArray:
+        """Distance to the ellipse along the direction of ``(x, y)``, without angles.
+
+        ``rho = |l| / sqrt((u / a)^2 + (v / b)^2)`` for ``l = (x, y)`` and its
+        coordinates ``(u, v)`` along the axes: :meth:`radius_at` at
+        ``arctan2(y, x)`` to round-off, with no arctangent, cosine or sine.
+        """
+        x, y, length = direction(np.asarray(x, dtype=np.float64), np.asarray(y))
+        ca, sa, cb, sb = (row[index] for row in self._axis_rows)
+        u = x * ca
+        u += y * sa
+        v = y * cb
+        v -= x * sb
+        u *= u
+        v *= v
+        u += v
+        return np.asarray(length / np.sqrt(u), dtype=np.float64)
+
+    @cached_property
+    def _axis_rows(self) -> FloatArray:
+        """Rows ``cos/a, sin/a, cos/b, sin/b`` of the major axis' angle, (4, n)."""
+        c, s = np.cos(self.angle), np.sin(self.angle)
+        a, b = self.semi_axes[:, 0], self.semi_axes[:, 1]
+        rows = np.stack((c / a, s / a, c / b, s / b))
+        rows.setflags(write=False)
+        return rows
 
     def radius_grid(self, theta: FloatArray) -> FloatArray:
         """Distance to every ellipse along each angle, shape (k, n_sections)."""

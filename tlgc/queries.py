@@ -170,9 +170,9 @@ def _contains_rows(
     local0 = np.einsum("ij,ijk->ik", x - c[i], world_R_frame[i, :, 1:3])
     local1 = np.einsum("ij,ijk->ik", x - c[i + 1], world_R_frame[i + 1, :, 1:3])
     local = (1.0 - s)[:, None] * local0 + s[:, None] * local1
-    theta = np.arctan2(local[:, 1], local[:, 0])
-    rho = (1.0 - s) * model.sections.radius_at(i, theta) + s * model.sections.radius_at(
-        i + 1, theta
+    lx, ly = local[:, 0], local[:, 1]
+    rho = (1.0 - s) * model.sections.radius_toward(i, lx, ly) + s * (
+        model.sections.radius_toward(i + 1, lx, ly)
     )
     ok = np.hypot(local[:, 0], local[:, 1]) <= rho * (1.0 + _BOUNDARY_SLACK)
     inside[owner[ok]] = True
@@ -234,9 +234,9 @@ def contains_near(
         local0 = np.einsum("ij,ijk->ik", x - c[i], frames[i, :, 1:3])
         local1 = np.einsum("ij,ijk->ik", x - c[i + 1], frames[i + 1, :, 1:3])
         local = (1.0 - s)[:, None] * local0 + s[:, None] * local1
-        theta = np.arctan2(local[:, 1], local[:, 0])
-        rho = (1.0 - s) * model.sections.radius_at(i, theta) + s * (
-            model.sections.radius_at(i + 1, theta)
+        lx, ly = local[:, 0], local[:, 1]
+        rho = (1.0 - s) * model.sections.radius_toward(i, lx, ly) + s * (
+            model.sections.radius_toward(i + 1, lx, ly)
         )
         hit = np.hypot(local[:, 0], local[:, 1]) <= rho * (1.0 + _BOUNDARY_SLACK)
         inside[rows[hit]] = True
@@ -258,9 +258,7 @@ def _in_leads(model: GeneralizedCylinder, pts: FloatArray) -> npt.NDArray[np.boo
         if not band.any():
             continue
         x, y = local[band, 1], local[band, 2]
-        rho = model.sections.radius_at(
-            np.full(len(x), index, dtype=np.intp), np.arctan2(y, x)
-        )
+        rho = model.sections.radius_toward(np.full(len(x), index, dtype=np.intp), x, y)
         hit = np.hypot(x, y) <= rho * (1.0 + _BOUNDARY_SLACK)
         inside[np.flatnonzero(band)[hit]] = True
     return inside

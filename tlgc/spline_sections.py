@@ -34,6 +34,22 @@ _SIMILAR = 1e-12
 _TABLE_BLOCK = 256
 
 
+def direction(
+    x: FloatArray, y: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``x, y`` and their length ``|(x, y)|``, a zero vector taken as ``(1, 0)``.
+
+    As ``arctan2(0, 0) = 0``: a section's radius toward a zero vector is its
+    radius at angle 0, a finite number.
+    """
+    length = np.sqrt(x * x + y * y)  # hypot is ten times slower
+    zero = length == 0.0
+    if zero.any():
+        x = np.where(zero, 1.0, x)
+        length = np.where(zero, 1.0, length)
+    return x, y, length
+
+
 def _wrap(angle: FloatArray) -> FloatArray:
     """``np.mod(angle, 2 pi)`` to the bit for angles in [-2 pi, 2 pi], cheaply."""
     out = angle + (angle < 0.0) * _TWO_PI
@@ -280,21 +296,21 @@ class SplineSections:
     def radius_toward(
         self, index: IntArray, x: FloatArray, y: FloatArray
     ) -> FloatArray:
-        """Distance to the spline along the direction of ``(x, y)`` (not zero).
+        """Distance to the spline along the direction of ``(x, y)``.
 
         :meth:`radius_at` at ``arctan2(y, x)`` to round-off, without the cosine
-        and sine: the direction is ``(x, y) / |(x, y)|``.
+        and sine: the direction is ``(x, y) / |(x, y)|`` (:func:`direction`).
         """
         index, x, y = np.broadcast_arrays(
             np.asarray(index, dtype=np.intp),
             np.asarray(x, dtype=np.float64),
             np.asarray(y, dtype=np.float64),
         )
+        x, y, length = direction(x, y)
         rel = np.arctan2(y, x) - self.start_angle[index]
         # Both angles in [-pi, pi] (as every fit and map makes them): their
         # difference is within a turn either way.
         rel = _wrap(rel) if self._starts_within_half_turn else np.mod(rel, _TWO_PI)
-        length = np.sqrt(x * x + y * y)  # hypot is ten times slower
         return _spline_rays.solve(self._tables, index, rel, x / length, y / length)
 
     def radius_grid(self, theta: FloatArray) -> FloatArray:

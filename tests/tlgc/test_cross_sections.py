@@ -33,6 +33,40 @@ def test_radius_grid_is_radius_at_to_the_bit(
     assert sections.radius_grid(theta[:0]).shape == (0, sections.n_sections)
 
 
+@pytest.mark.parametrize("kind", ["circle", "ellipse", "spline"])
+def test_radius_toward_is_radius_at_of_the_direction(
+    reach_demos: list[np.ndarray], kind: str
+) -> None:
+    # Every kind answers a direction vector as radius_at its angle, to
+    # round-off (circles exactly), in the broadcast shape; a zero vector as
+    # angle 0 (arctan2(0, 0)), a finite radius.
+    sections = tlgc.encode(reach_demos, cross_section=kind).sections
+    rng = np.random.default_rng(3)
+    n = sections.n_sections
+    theta = rng.uniform(-np.pi, np.pi, (2, 500))
+    index = rng.integers(0, n, (2, 500))
+    length = rng.uniform(1e-6, 5.0, 500)
+    x, y = length * np.cos(theta), length * np.sin(theta)
+    want = sections.radius_at(index, np.arctan2(y, x))
+    got = sections.radius_toward(index, x, y)
+    assert got.shape == (2, 500)
+    np.testing.assert_allclose(got, want, rtol=1e-13)
+    if kind == "circle":
+        np.testing.assert_array_equal(got, want)
+    # One direction per column, two sections per column (as a pair's planes).
+    both = np.stack((index[0], index[0] + 1)) % n
+    np.testing.assert_allclose(
+        sections.radius_toward(both, x[0], y[0]),
+        sections.radius_at(both, np.arctan2(y[0], x[0])),
+        rtol=1e-13,
+    )
+    zero = sections.radius_toward(index[0, :3], np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(
+        zero, sections.radius_at(index[0, :3], np.zeros(3)), rtol=1e-13
+    )
+    assert np.isfinite(zero).all()
+
+
 def test_spline_queries_agree_whatever_the_layout(
     reach_demos: list[np.ndarray],
 ) -> None:

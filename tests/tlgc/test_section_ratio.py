@@ -73,9 +73,10 @@ def _pair(
     s = np.divide(f0, denom, out=np.zeros_like(f0), where=denom != 0.0)
     lx = (1.0 - s) * _f(p, x, j, 1) + s * _f(p, x, j + 1, 1)
     ly = (1.0 - s) * _f(p, x, j, 2) + s * _f(p, x, j + 1, 2)
-    theta = np.arctan2(ly, lx)
-    rho = (1.0 - s) * model.sections.radius_at(j, theta)
-    rho += s * model.sections.radius_at(j + 1, theta)
+    # The radius toward the point: radius_at of its angle, to round-off
+    # (test_cross_sections checks every kind).
+    rho = (1.0 - s) * model.sections.radius_toward(j, lx, ly)
+    rho += s * model.sections.radius_toward(j + 1, lx, ly)
     r = np.sqrt(lx * lx + ly * ly) / (rho * (1.0 + sp.SLACK))
     return np.where(f0 * f1 <= 0.0, r, np.inf)
 
