@@ -35,6 +35,16 @@ AXIS_FRACTION: Final = 0.08  # a drawn tool axis, of the figure's extent
 
 REPRODUCTION_POSES: Final = 8  # tool axes along each reproduction (fewer: many)
 
+# Colour, line style, width and opacity of labelled reproductions, in turn
+# (unlabelled: red). The second is a wide band, so that a path drawn along it
+# (a refined skill along its correction) shows on it.
+LABELLED_STYLES: Final = (
+    ("tab:red", "-", 1.4, 1.0),
+    ("tab:green", "-", 5.0, 0.45),
+    ("tab:purple", "--", 1.6, 1.0),
+    ("tab:brown", "-.", 1.6, 1.0),
+)
+
 
 def plot_skill(
     model: tlgc.GeneralizedCylinder,
@@ -44,6 +54,7 @@ def plot_skill(
     orientations: Sequence[FloatArray] | FloatArray = (),
     title: str = "",
     obstacles: Sequence[tuple[FloatArray, float]] = (),
+    labels: Sequence[str] = (),
 ) -> Path:
     """Draw ``model`` with its demonstrations and ``reproductions`` to a PNG file.
 
@@ -63,6 +74,7 @@ def plot_skill(
         orientations=orientations,
         title=title,
         obstacles=obstacles,
+        labels=labels,
     )
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -78,6 +90,7 @@ def skill_figure(
     orientations: Sequence[FloatArray] | FloatArray = (),
     title: str = "",
     obstacles: Sequence[tuple[FloatArray, float]] = (),
+    labels: Sequence[str] = (),
 ) -> Figure:
     """Return the figure of ``model`` with its demonstrations and ``reproductions``.
 
@@ -94,6 +107,9 @@ def skill_figure(
         Figure title.
     obstacles : sequence of (center (3,), radius)
         Spheres to draw, [m].
+    labels : sequence of str
+        One legend entry per reproduction, each in its own colour and line
+        style (:data:`LABELLED_STYLES`, in turn). Empty: all red, one entry.
 
     Returns
     -------
@@ -103,13 +119,14 @@ def skill_figure(
     Raises
     ------
     ValueError
-        If ``orientations`` are given but not one per reproduction.
+        If ``orientations`` or ``labels`` are given but not one per reproduction.
     """
-    if len(orientations) and len(orientations) != len(reproductions):
-        raise ValueError(
-            f"orientations must be one per reproduction ({len(reproductions)}), "
-            f"got {len(orientations)}"
-        )
+    for name, given in (("orientations", orientations), ("labels", labels)):
+        if len(given) and len(given) != len(reproductions):
+            raise ValueError(
+                f"{name} must be one per reproduction ({len(reproductions)}), "
+                f"got {len(given)}"
+            )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,13 +156,21 @@ def skill_figure(
         )
     ax.plot(*model.directrix.T, "k--", linewidth=1.2, label="directrix")
     for k, rep in enumerate(reproductions):
+        if labels:
+            color, style, width, alpha = LABELLED_STYLES[k % len(LABELLED_STYLES)]
+            label: str | None = labels[k]
+        else:
+            color, style, width, alpha = LABELLED_STYLES[0]
+            label = "reproductions" if k == 0 else None
         ax.plot(
             *np.asarray(rep).T,
-            color="tab:red",
-            linewidth=1.4,
-            label="reproductions" if k == 0 else None,
+            color=color,
+            linestyle=style,
+            linewidth=width,
+            alpha=alpha,
+            label=label,
         )
-        ax.scatter(*np.asarray(rep)[0], color="tab:red", s=12)
+        ax.scatter(*np.asarray(rep)[0], color=color, s=12)
     u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
     for center, radius in obstacles:
         ax.plot_surface(

@@ -408,6 +408,7 @@ def _story(
         shown,
         folder / "refined_skill.png",
         reproductions=[original, pushed, path],
+        labels=["reproduction", "kinesthetic correction", "refined skill"],
         title=f"{SKILL}: reproduction, kinesthetic correction, refined skill",
         obstacles=[(sphere.center, sphere.radius)],
     )

@@ -101,6 +101,29 @@ def test_a_skill_without_orientation_has_no_tool_axes() -> None:
     assert _axes_collections(fig) == {}
 
 
+def test_labelled_reproductions_each_have_a_colour_and_a_legend_entry() -> None:
+    demos = tlgc.data.synthetic_demos(
+        "reach", n_demos=3, n_points=60, rng=np.random.default_rng(2)
+    )
+    model = tlgc.encode(demos)
+    paths = list(tlgc.reproduce(model, tlgc.sample_starts(model, 3, 0)))
+    names = ["reproduction", "correction", "refined"]
+    fig = skill_figure(model, reproductions=paths, labels=names)
+    (ax,) = fig.axes
+    handles, texts = ax.get_legend_handles_labels()
+    drawn = dict(zip(texts, handles, strict=True))
+    assert set(names) <= set(drawn)
+    assert len({drawn[name].get_color() for name in names}) == 3
+    for name, path in zip(names, paths, strict=True):
+        np.testing.assert_array_equal(np.asarray(drawn[name].get_data_3d()).T, path)
+    # Unlabelled: one red legend entry for all of them.
+    plain = skill_figure(model, reproductions=paths)
+    texts = plain.axes[0].get_legend_handles_labels()[1]
+    assert texts.count("reproductions") == 1
+    with pytest.raises(ValueError, match="labels must be one per reproduction"):
+        skill_figure(model, reproductions=paths, labels=names[:2])
+
+
 def test_orientations_must_be_one_per_reproduction(
     posed: tlgc.GeneralizedCylinder,
 ) -> None:
