@@ -108,8 +108,9 @@ def skill_figure(
     obstacles : sequence of (center (3,), radius)
         Spheres to draw, [m].
     labels : sequence of str
-        One legend entry per reproduction, each in its own colour and line
-        style (:data:`LABELLED_STYLES`, in turn). Empty: all red, one entry.
+        The label of each reproduction: each distinct label gets its own
+        colour and line style (:data:`LABELLED_STYLES`, in turn) and one legend
+        entry. Empty: all red, one entry.
 
     Returns
     -------
@@ -155,13 +156,12 @@ def skill_figure(
             label="demonstrations" if k == 0 else None,
         )
     ax.plot(*model.directrix.T, "k--", linewidth=1.2, label="directrix")
+    names = list(labels) if len(labels) else ["reproductions"] * len(reproductions)
+    kinds = list(dict.fromkeys(names))  # distinct, in order
     for k, rep in enumerate(reproductions):
-        if labels:
-            color, style, width, alpha = LABELLED_STYLES[k % len(LABELLED_STYLES)]
-            label: str | None = labels[k]
-        else:
-            color, style, width, alpha = LABELLED_STYLES[0]
-            label = "reproductions" if k == 0 else None
+        kind = kinds.index(names[k])
+        color, style, width, alpha = LABELLED_STYLES[kind % len(LABELLED_STYLES)]
+        label = names[k] if names.index(names[k]) == k else None
         ax.plot(
             *np.asarray(rep).T,
             color=color,

@@ -61,6 +61,7 @@ def run_core(out_dir: str | Path = "out") -> Path:
         model,
         out / "skill.png",
         reproductions=[*fixed, *convergent],
+        labels=["fixed"] * len(fixed) + ["convergent"] * len(convergent),
         title="TLGC: a reaching skill from 5 demonstrations",
     )
     log.info("wrote %s and %s", out / "skill.npz", png)

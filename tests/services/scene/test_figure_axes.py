@@ -116,10 +116,19 @@ def test_labelled_reproductions_each_have_a_colour_and_a_legend_entry() -> None:
     assert len({drawn[name].get_color() for name in names}) == 3
     for name, path in zip(names, paths, strict=True):
         np.testing.assert_array_equal(np.asarray(drawn[name].get_data_3d()).T, path)
-    # Unlabelled: one red legend entry for all of them.
+    # Unlabelled: one red legend entry for all of them; a repeated label: one
+    # entry, one colour.
     plain = skill_figure(model, reproductions=paths)
     texts = plain.axes[0].get_legend_handles_labels()[1]
     assert texts.count("reproductions") == 1
+    grouped = skill_figure(
+        model, reproductions=paths, labels=["fixed", "fixed", "convergent"]
+    )
+    lines = [line for line in grouped.axes[0].lines if len(line.get_xdata()) > 1]
+    colours = [line.get_color() for line in lines[-3:]]
+    assert colours[0] == colours[1] != colours[2]
+    texts = grouped.axes[0].get_legend_handles_labels()[1]
+    assert texts.count("fixed") == texts.count("convergent") == 1
     with pytest.raises(ValueError, match="labels must be one per reproduction"):
         skill_figure(model, reproductions=paths, labels=names[:2])
 
