@@ -118,7 +118,13 @@ def run_services(n: int) -> dict[str, Any]:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
+def _full_run(args: argparse.Namespace) -> bool:
+    """Whether the run makes the whole committed report (no part left out)."""
+    return not (args.sets or args.no_baselines or args.skip_speed or args.skip_services)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line's options."""
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.compare", description=__doc__
     )
@@ -126,9 +132,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--report",
         type=Path,
-        default=RESULTS,
-        help="also write the printed report here (committed; the README's tables "
-        "are tested against it)",
+        default=None,
+        help=f"also write the printed report here (default: {RESULTS}, the "
+        "committed one the README's tables are tested against, and only for a "
+        "full run: every set, the baselines, the speed and the services)",
     )
     parser.add_argument("--sets", nargs="*", help="only these sets (default: all)")
     parser.add_argument("--skip-speed", action="store_true", help="skip the scaling")
@@ -141,7 +148,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-baselines", action="store_true", help="TLGC only (no extra needed)"
     )
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
     t_start = time.perf_counter()
     baselines = not args.no_baselines
     if baselines:
@@ -235,9 +246,12 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n\n".join(parts) + "\n"
     print(text)
     (out / "report.md").write_text(text, encoding="utf-8")
-    if args.report:
-        args.report.parent.mkdir(parents=True, exist_ok=True)
-        args.report.write_text(text, encoding="utf-8")
+    report_path = args.report or (RESULTS if _full_run(args) else None)
+    if report_path is None:
+        print(f"NOTE: a partial run; {RESULTS} is left as it was", file=log)
+    else:
+        report_path.parent.mkdir(parents=True, exist_ok=True)
+        report_path.write_text(text, encoding="utf-8")
     payload = {
         "machine": info,
         "skipped": skipped,

@@ -115,3 +115,25 @@ def test_targets_table_ends_with_the_mean_of_the_real_sets() -> None:
         assert mean[6] == "not run"
         # The start error is the worst of them.
         assert float(mean[9]) == max(float(r[9]) for r in real)
+
+
+@pytest.mark.parametrize(
+    ("flags", "full"),
+    [
+        ([], True),
+        (["--sets", "reaching1"], False),
+        (["--no-baselines"], False),
+        (["--skip-speed"], False),
+        (["--skip-services"], False),
+    ],
+)
+def test_only_a_full_run_rewrites_the_committed_report(
+    flags: list[str], full: bool
+) -> None:
+    # A partial run (a few sets, no baselines, no speed or services tables)
+    # would leave the committed report with parts missing: it writes out/ only.
+    from benchmarks.compare.__main__ import _full_run, parse_args
+
+    args = parse_args(flags)
+    assert args.report is None
+    assert _full_run(args) is full
