@@ -120,9 +120,10 @@ def main() -> None:
     parser.add_argument(
         "--out",
         type=Path,
-        default=RESULTS,
-        help=f"also write the printed tables here (default {RESULTS}); the README's "
-        "speed table is checked against this file",
+        default=None,
+        help=f"also write the printed tables here (default {RESULTS}, which the "
+        "README's speed table is checked against, and only with the full repeats: "
+        "a --quick run only prints)",
     )
     args = parser.parse_args()
     repeats = 3 if args.quick else 9
@@ -136,8 +137,12 @@ def main() -> None:
         lines += ["", report.speed_tables(speed.run_speed())]
     text = "\n".join(lines) + "\n"
     print(text, end="")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    out = args.out or (None if args.quick else RESULTS)
+    if out is None:
+        print(f"(a --quick run: {RESULTS} is left as it was)")
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
 
 
 if __name__ == "__main__":
