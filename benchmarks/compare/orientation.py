@@ -335,7 +335,11 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m benchmarks.compare.orientation", description=__doc__
     )
     parser.add_argument(
-        "--report", type=Path, default=RESULTS, help="write the report here"
+        "--report",
+        type=Path,
+        default=None,
+        help=f"write the report here (default: {RESULTS}, the committed one the "
+        "README's table is tested against, and only with the default settings)",
     )
     parser.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     parser.add_argument("--n-points", type=int, default=N_POINTS)
@@ -367,8 +371,14 @@ def main(argv: list[str] | None = None) -> int:
     text = render(runs, info, settings)
     text += f"\nTotal run time {time.perf_counter() - t0:.0f} s.\n"
     print(text)
-    args.report.parent.mkdir(parents=True, exist_ok=True)
-    args.report.write_text(text, encoding="utf-8")
+    defaults = parser.parse_args([])
+    same = all(getattr(args, k) == v for k, v in vars(defaults).items())
+    out = args.report or (RESULTS if same else None)
+    if out is None:
+        print(f"(other settings than the defaults: {RESULTS} is left as it was)")
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="utf-8")
     return 0
 
 
