@@ -171,10 +171,10 @@ def _contains_rows(
     local1 = np.einsum("ij,ijk->ik", x - c[i + 1], world_R_frame[i + 1, :, 1:3])
     local = (1.0 - s)[:, None] * local0 + s[:, None] * local1
     lx, ly = local[:, 0], local[:, 1]
-    rho = (1.0 - s) * model.sections.radius_toward(i, lx, ly) + s * (
-        model.sections.radius_toward(i + 1, lx, ly)
-    )
-    ok = np.hypot(local[:, 0], local[:, 1]) <= rho * (1.0 + _BOUNDARY_SLACK)
+    # Both planes' radii toward the point in one call (one ray solve for splines).
+    ends = model.sections.radius_toward(np.stack((i, i + 1)), lx, ly)
+    rho = (1.0 - s) * ends[0] + s * ends[1]
+    ok = np.hypot(lx, ly) <= rho * (1.0 + _BOUNDARY_SLACK)
     inside[owner[ok]] = True
     return inside
 
@@ -235,10 +235,9 @@ def contains_near(
         local1 = np.einsum("ij,ijk->ik", x - c[i + 1], frames[i + 1, :, 1:3])
         local = (1.0 - s)[:, None] * local0 + s[:, None] * local1
         lx, ly = local[:, 0], local[:, 1]
-        rho = (1.0 - s) * model.sections.radius_toward(i, lx, ly) + s * (
-            model.sections.radius_toward(i + 1, lx, ly)
-        )
-        hit = np.hypot(local[:, 0], local[:, 1]) <= rho * (1.0 + _BOUNDARY_SLACK)
+        ends = model.sections.radius_toward(np.stack((i, i + 1)), lx, ly)
+        rho = (1.0 - s) * ends[0] + s * ends[1]
+        hit = np.hypot(lx, ly) <= rho * (1.0 + _BOUNDARY_SLACK)
         inside[rows[hit]] = True
         todo = np.flatnonzero(~inside)
     return inside

@@ -157,11 +157,16 @@ def skill_figure(
         )
     ax.plot(*model.directrix.T, "k--", linewidth=1.2, label="directrix")
     names = list(labels) if len(labels) else ["reproductions"] * len(reproductions)
-    kinds = list(dict.fromkeys(names))  # distinct, in order
-    for k, rep in enumerate(reproductions):
-        kind = kinds.index(names[k])
-        color, style, width, alpha = LABELLED_STYLES[kind % len(LABELLED_STYLES)]
-        label = names[k] if names.index(names[k]) == k else None
+    # A style per distinct label, in order; its legend entry on its first path.
+    styles = {
+        name: LABELLED_STYLES[i % len(LABELLED_STYLES)]
+        for i, name in enumerate(dict.fromkeys(names))
+    }
+    shown: set[str] = set()
+    for rep, name in zip(reproductions, names, strict=True):
+        color, style, width, alpha = styles[name]
+        label = None if name in shown else name
+        shown.add(name)
         ax.plot(
             *np.asarray(rep).T,
             color=color,
