@@ -42,6 +42,9 @@ _NEAR = 8
 # Distance to a section plane [m, relative to the model's scale] within which a
 # point counts as on it, for points computed on the plane.
 _PLANE_SLACK = 1e-12
+# Points judged exactly at once: each point near the directrix lies in the
+# reach of hundreds of section pairs, whose candidates are gathered together.
+_BLOCK = 4096
 
 
 @overload
@@ -139,7 +142,28 @@ def _sample_indices(
 def _contains_rows(
     model: GeneralizedCylinder, pts: FloatArray
 ) -> npt.NDArray[np.bool_]:
-    """:func:`contains` for validated points (n, 3)."""
+    """:func:`contains` for validated points (n, 3).
+
+    :func:`contains_near` from each point's nearest directrix sample settles
+    the points it holds (a sufficient condition, linear in ``n``); the others
+    are judged exactly, :data:`_BLOCK` at a time.
+    """
+    if len(pts) == 0:
+        return np.zeros(0, dtype=bool)
+    n_sec = model.sections.n_sections
+    _, nearest = cKDTree(model.directrix[:n_sec]).query(pts)
+    inside = contains_near(model, pts, np.asarray(nearest, dtype=np.intp))
+    rest = np.flatnonzero(~inside)
+    for lo in range(0, len(rest), _BLOCK):
+        rows = rest[lo : lo + _BLOCK]
+        inside[rows] = _contains_exact(model, pts[rows])
+    return inside
+
+
+def _contains_exact(
+    model: GeneralizedCylinder, pts: FloatArray
+) -> npt.NDArray[np.bool_]:
+    """:func:`contains` of points (n, 3), every section pair in reach tried."""
     n_sec = model.sections.n_sections
     c = model.directrix[:n_sec]
     world_R_frame = model.frames[:n_sec]

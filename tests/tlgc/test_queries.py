@@ -100,3 +100,31 @@ def test_contains_refuses_points_without_three_coordinates(reach_demos):
     bad[1, 0, 2] = np.nan
     with pytest.raises(tlgc.InvalidInput, match=r"at index \(1, 0, 2\)"):
         tlgc.contains(model, bad)
+
+
+@pytest.mark.parametrize("cross_section", ["circle", "ellipse", "spline"])
+def test_contains_answers_as_every_section_pair_does(
+    reach_demos, cross_section, monkeypatch
+):
+    # contains settles the points its walk from the nearest directrix sample
+    # holds, then tries every pair in reach for the rest, a block at a time:
+    # the answers are those of trying every pair for every point at once.
+    from tlgc import queries
+
+    model = tlgc.encode(reach_demos, cross_section=cross_section)
+    rng = np.random.default_rng(5)
+    index = rng.integers(0, model.sections.n_sections, 3000)
+    direction = rng.normal(size=(3000, 3))
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    reach = model.sections.max_radius()[index] * rng.uniform(0.0, 1.6, 3000)
+    points = model.directrix[index] + direction * reach[:, None]
+    points = np.concatenate((points, model.trimmed_demos.reshape(-1, 3)))
+    every = queries._contains_exact(model, points)
+    assert 0.2 < every.mean() < 0.95
+    np.testing.assert_array_equal(tlgc.contains(model, points), every)
+    # The exact test alone, in blocks, for every point the walk leaves over.
+    monkeypatch.setattr(queries, "_BLOCK", 97)
+    monkeypatch.setattr(
+        queries, "contains_near", lambda m, p, i: np.zeros(len(p), dtype=bool)
+    )
+    np.testing.assert_array_equal(tlgc.contains(model, points), every)
