@@ -82,6 +82,8 @@ CORRESPONDENCES: tuple[Correspondence, ...] = ("demos", "polar")
 
 # beta above 1 by less than this is round-off (the start is on the boundary).
 _BETA_SLACK = 1e-9
+# Path samples reproduced at once (about 50 MB a copy of them).
+_BLOCK_POINTS = 1 << 21
 
 
 def shrink(model: GeneralizedCylinder) -> Factors:
@@ -113,7 +115,36 @@ def joined_paths(
         cylinder (:func:`tlgc.approach.join_inside`).
     starts : array, shape (k, 3)
         Where they start (moved by ``outside="clamp"`` if they had to).
+
+    Starts are reproduced :data:`_BLOCK_POINTS` path samples at a time (the
+    containment's temporaries are several copies of the paths: 5000 paths of
+    3000 samples once took 3.5 GB); each path is the same as alone.
     """
+    rows = max(1, _BLOCK_POINTS // model.n_points)
+    if len(starts) <= rows:
+        return _joined_block(
+            model, starts, strategy, eta_f, gamma, outside, correspondence
+        )
+    paths = np.empty((len(starts), model.n_points, 3))
+    moved = np.empty((len(starts), 3))
+    for lo in range(0, len(starts), rows):
+        part = slice(lo, lo + rows)
+        paths[part], moved[part] = _joined_block(
+            model, starts[part], strategy, eta_f, gamma, outside, correspondence
+        )
+    return paths, moved
+
+
+def _joined_block(
+    model: GeneralizedCylinder,
+    starts: FloatArray,
+    strategy: Strategy,
+    eta_f: float | None,
+    gamma: float | None,
+    outside: Outside,
+    correspondence: Correspondence,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`joined_paths` of one block of starts."""
     if correspondence == "demos":
         paths, starts, mixed = demo_paths(
             model, starts, strategy, eta_f, gamma, outside

@@ -498,3 +498,30 @@ def test_paper_starts_over_the_first_section_stay_inside_and_start_there(
             paths = reproduce(model, starts, strategy=strategy)
             np.testing.assert_allclose(paths[:, 0], starts, atol=1e-12)
             assert _inside(model, paths).all(), (name, kind, strategy)
+
+
+def test_a_batch_in_blocks_equals_the_batch_at_once(
+    model: tlgc.GeneralizedCylinder, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    far = model.directrix[0] + 3.0 * model.sections.max_radius()[0] * (
+        model.frames[0, :, 1]
+    )
+    starts = np.concatenate(
+        (
+            _blends(model, 5, 21),
+            tlgc.sample_starts(model, 5, np.random.default_rng(21)),
+            far[None],
+        )
+    )
+    kwargs = {"strategy": "convergent", "outside": "clamp"}
+    for correspondence in tlgc.CORRESPONDENCES:
+        whole = reproduce(model, starts, correspondence=correspondence, **kwargs)
+        with monkeypatch.context() as patch:
+            # Blocks of 3 starts, the last one shorter.
+            patch.setattr(
+                tlgc.correspondence, "_BLOCK_POINTS", 3 * model.n_points + 1
+            )
+            blocks = reproduce(model, starts, correspondence=correspondence, **kwargs)
+        np.testing.assert_array_equal(blocks, whole)
+        with pytest.raises(tlgc.InvalidInput, match="start"):
+            reproduce(model, starts, correspondence=correspondence)
