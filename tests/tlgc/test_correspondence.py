@@ -503,8 +503,9 @@ def test_paper_starts_over_the_first_section_stay_inside_and_start_there(
 def test_a_batch_in_blocks_equals_the_batch_at_once(
     model: tlgc.GeneralizedCylinder, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    far = model.directrix[0] + 3.0 * model.sections.max_radius()[0] * (
-        model.frames[0, :, 1]
+    far = (
+        model.directrix[0]
+        + 3.0 * model.sections.max_radius()[0] * (model.frames[0, :, 1])
     )
     starts = np.concatenate(
         (
@@ -518,9 +519,7 @@ def test_a_batch_in_blocks_equals_the_batch_at_once(
         whole = reproduce(model, starts, correspondence=correspondence, **kwargs)
         with monkeypatch.context() as patch:
             # Blocks of 3 starts, the last one shorter.
-            patch.setattr(
-                tlgc.correspondence, "_BLOCK_POINTS", 3 * model.n_points + 1
-            )
+            patch.setattr(tlgc.correspondence, "_BLOCK_POINTS", 3 * model.n_points + 1)
             blocks = reproduce(model, starts, correspondence=correspondence, **kwargs)
         np.testing.assert_array_equal(blocks, whole)
         with pytest.raises(tlgc.InvalidInput, match="start"):
