@@ -21,7 +21,6 @@ import numpy.typing as npt
 import tlgc
 from benchmarks.compare.quality import MethodResult, SetResult
 from benchmarks.compare.report import table
-from tlgc.queries import contains_near
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -69,13 +68,7 @@ def hull_starts(model: tlgc.GeneralizedCylinder, seed: int) -> FloatArray:
 
 def inside_fraction(model: tlgc.GeneralizedCylinder, paths: FloatArray) -> float:
     """Fraction of the points of paths (k, K, 3) that :func:`tlgc.contains` holds."""
-    k, n_points = paths.shape[:2]
-    points = paths.reshape(-1, 3)
-    ok = contains_near(model, points, np.tile(np.arange(n_points), k))
-    rest = np.flatnonzero(~ok)
-    if len(rest):
-        ok[rest] = tlgc.contains(model, points[rest])
-    return float(ok.mean())
+    return float(np.mean(tlgc.contains(model, paths)))
 
 
 def hull_check(result: SetResult) -> dict[str, dict[str, float]]:

@@ -11,7 +11,6 @@ from tlgc import blend_factors
 from tlgc.blend_factors import factors
 from tlgc.containment import keep_inside
 from tlgc.polar import points_from_radii, ratios, start_coordinates
-from tlgc.queries import contains_near
 
 
 @pytest.fixture(scope="module", params=["circle", "spline"])
@@ -39,13 +38,8 @@ def _blends(
 
 
 def _inside(model: tlgc.GeneralizedCylinder, paths: np.ndarray) -> np.ndarray:
-    """``tlgc.contains`` of paths (k, K, 3), sped up by its sufficient test."""
-    k, n_points = paths.shape[:2]
-    points = paths.reshape(-1, 3)
-    ok = contains_near(model, points, np.tile(np.arange(n_points), k))
-    rest = np.flatnonzero(~ok)
-    ok[rest] = tlgc.contains(model, points[rest])
-    return ok.reshape(k, n_points)
+    """``tlgc.contains`` of paths (k, K, 3), (k, K)."""
+    return np.asarray(tlgc.contains(model, paths))
 
 
 def _whole(model: tlgc.GeneralizedCylinder) -> np.ndarray:
