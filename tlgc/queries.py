@@ -113,8 +113,7 @@ def contains(
             f"{lead}), got leading shape {turns.shape[:-1]}"
         )
     if index is None:
-        _, nearest = cKDTree(model.directrix).query(pts)
-        which = np.asarray(nearest, dtype=np.intp)
+        which = _nearest_samples(model, pts)
     else:
         which = _sample_indices(index, lead, model.n_points)
     turned = within_spread(model, turns.reshape(-1, 4), which)
@@ -150,14 +149,22 @@ def _contains_rows(
     """
     if len(pts) == 0:
         return np.zeros(0, dtype=bool)
-    n_sec = model.sections.n_sections
-    _, nearest = cKDTree(model.directrix[:n_sec]).query(pts)
-    inside = contains_near(model, pts, np.asarray(nearest, dtype=np.intp))
+    inside = contains_near(model, pts, _nearest_samples(model, pts))
     rest = np.flatnonzero(~inside)
     for lo in range(0, len(rest), _BLOCK):
         rows = rest[lo : lo + _BLOCK]
         inside[rows] = _contains_exact(model, pts[rows])
     return inside
+
+
+def _nearest_samples(
+    model: GeneralizedCylinder, pts: FloatArray
+) -> npt.NDArray[np.intp]:
+    """Return the directrix sample (n,) nearest each point (n, 3) (tree cached)."""
+    tree = model._cache.get("directrix_tree")
+    if not isinstance(tree, cKDTree):
+        tree = model._cache["directrix_tree"] = cKDTree(model.directrix)
+    return np.asarray(tree.query(pts)[1], dtype=np.intp)
 
 
 def _contains_exact(
@@ -233,7 +240,8 @@ def contains_near(
     inside = _in_leads(model, points)
     tol = _PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
     todo = np.flatnonzero(~inside)
-    for shift in range(-w, w + 1):
+    # The walk's own pair first: it holds most points, the others few.
+    for shift in sorted(range(-w, w + 1), key=abs):
         if len(todo) == 0:
             break
         i = index[todo] + shift
