@@ -99,6 +99,13 @@ def contains(
         One per point (a numpy bool for one point); with ``orientations``, a
         :class:`~tlgc.poses.PoseInside` of two such arrays (``.position``,
         ``.orientation``).
+
+    Notes
+    -----
+    Linear in the points where they lie near the cylinder: a walk from each
+    point's nearest directrix sample (:func:`contains_near`) settles the points
+    its section pairs hold; only the others try every section pair within
+    reach, a block at a time (memory bounded for millions of points).
     """
     _check_star_shaped_model(model, "contains")
     pts, lead = as_point_batch(points, "points")
