@@ -121,30 +121,15 @@ def joined_paths(
     3000 samples once took 3.5 GB); each path is the same as alone.
     """
     rows = max(1, _BLOCK_POINTS // model.n_points)
-    if len(starts) <= rows:
-        return _joined_block(
-            model, starts, strategy, eta_f, gamma, outside, correspondence
-        )
-    paths = np.empty((len(starts), model.n_points, 3))
-    moved = np.empty((len(starts), 3))
-    for lo in range(0, len(starts), rows):
-        part = slice(lo, lo + rows)
-        paths[part], moved[part] = _joined_block(
-            model, starts[part], strategy, eta_f, gamma, outside, correspondence
-        )
-    return paths, moved
-
-
-def _joined_block(
-    model: GeneralizedCylinder,
-    starts: FloatArray,
-    strategy: Strategy,
-    eta_f: float | None,
-    gamma: float | None,
-    outside: Outside,
-    correspondence: Correspondence,
-) -> tuple[FloatArray, FloatArray]:
-    """:func:`joined_paths` of one block of starts."""
+    if len(starts) > rows:
+        paths = np.empty((len(starts), model.n_points, 3))
+        moved = np.empty((len(starts), 3))
+        for lo in range(0, len(starts), rows):
+            part = slice(lo, lo + rows)
+            paths[part], moved[part] = joined_paths(
+                model, starts[part], strategy, eta_f, gamma, outside, correspondence
+            )
+        return paths, moved
     if correspondence == "demos":
         paths, starts, mixed = demo_paths(
             model, starts, strategy, eta_f, gamma, outside

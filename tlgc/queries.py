@@ -180,7 +180,6 @@ def _contains_exact(
     """:func:`contains` of points (n, 3), every section pair in reach tried."""
     n_sec = model.sections.n_sections
     c = model.directrix[:n_sec]
-    world_R_frame = model.frames[:n_sec]
     # Section pair (i, i + 1) can hold only points within its larger radius plus
     # the step between them of c_i: one ball query per section pair.
     rho_max = model.sections.max_radius()
@@ -194,27 +193,38 @@ def _contains_exact(
         return inside
     i = np.repeat(np.arange(len(found)), counts)
     owner = np.concatenate([np.asarray(hits, dtype=np.intp) for hits in found])
-    x = pts[owner]
-    f0 = np.einsum("ij,ij->i", x - c[i], world_R_frame[i, :, 0])
-    f1 = np.einsum("ij,ij->i", x - c[i + 1], world_R_frame[i + 1, :, 0])
     tol = _PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
+    inside[owner[_pairs_hold(model, pts[owner], i, tol)]] = True
+    return inside
+
+
+def _pairs_hold(
+    model: GeneralizedCylinder, x: FloatArray, i: npt.NDArray[np.intp], tol: float
+) -> npt.NDArray[np.bool_]:
+    """Whether section pair ``(i, i + 1)`` (m,) holds each point (m, 3).
+
+    The test of the module notes; ``tol``: distance within which a point is on
+    a plane, [m].
+    """
+    c, frames = model.directrix, model.frames
+    f0 = np.einsum("ij,ij->i", x - c[i], frames[i, :, 0])
+    f1 = np.einsum("ij,ij->i", x - c[i + 1], frames[i + 1, :, 0])
     f0 = np.where(np.abs(f0) <= tol, 0.0, f0)
     f1 = np.where(np.abs(f1) <= tol, 0.0, f1)
-    between = f0 * f1 <= 0.0
-    owner, i, x = owner[between], i[between], x[between]
-    f0, f1 = f0[between], f1[between]
+    hold = np.zeros(len(x), dtype=bool)
+    between = np.flatnonzero(f0 * f1 <= 0.0)
+    i, x, f0, f1 = i[between], x[between], f0[between], f1[between]
     denom = f0 - f1
     s = np.divide(f0, denom, out=np.zeros_like(f0), where=denom != 0)
-    local0 = np.einsum("ij,ijk->ik", x - c[i], world_R_frame[i, :, 1:3])
-    local1 = np.einsum("ij,ijk->ik", x - c[i + 1], world_R_frame[i + 1, :, 1:3])
+    local0 = np.einsum("ij,ijk->ik", x - c[i], frames[i, :, 1:3])
+    local1 = np.einsum("ij,ijk->ik", x - c[i + 1], frames[i + 1, :, 1:3])
     local = (1.0 - s)[:, None] * local0 + s[:, None] * local1
     lx, ly = local[:, 0], local[:, 1]
     # Both planes' radii toward the point in one call (one ray solve for splines).
     ends = model.sections.radius_toward(np.stack((i, i + 1)), lx, ly)
     rho = (1.0 - s) * ends[0] + s * ends[1]
-    ok = np.hypot(lx, ly) <= rho * (1.0 + _BOUNDARY_SLACK)
-    inside[owner[ok]] = True
-    return inside
+    hold[between] = np.hypot(lx, ly) <= rho * (1.0 + _BOUNDARY_SLACK)
+    return hold
 
 
 def contains_near(
@@ -253,31 +263,8 @@ def contains_near(
             break
         i = index[todo] + shift
         ok = (i >= 0) & (i < n_sec - 1)
-        rows, i = todo[ok], i[ok]
-        x = points[rows]
-        f0 = np.einsum("ij,ij->i", x - c[i], t[i])
-        f1 = np.einsum("ij,ij->i", x - c[i + 1], t[i + 1])
-        f0 = np.where(np.abs(f0) <= tol, 0.0, f0)
-        f1 = np.where(np.abs(f1) <= tol, 0.0, f1)
-        between = f0 * f1 <= 0.0
-        rows, i, x, f0, f1 = (
-            rows[between],
-            i[between],
-            x[between],
-            f0[between],
-            f1[between],
-        )
-        denom = f0 - f1
-        s = np.divide(f0, denom, out=np.zeros_like(f0), where=denom != 0)
-        frames = model.frames
-        local0 = np.einsum("ij,ijk->ik", x - c[i], frames[i, :, 1:3])
-        local1 = np.einsum("ij,ijk->ik", x - c[i + 1], frames[i + 1, :, 1:3])
-        local = (1.0 - s)[:, None] * local0 + s[:, None] * local1
-        lx, ly = local[:, 0], local[:, 1]
-        ends = model.sections.radius_toward(np.stack((i, i + 1)), lx, ly)
-        rho = (1.0 - s) * ends[0] + s * ends[1]
-        hit = np.hypot(lx, ly) <= rho * (1.0 + _BOUNDARY_SLACK)
-        inside[rows[hit]] = True
+        rows = todo[ok]
+        inside[rows[_pairs_hold(model, points[rows], i[ok], tol)]] = True
         todo = np.flatnonzero(~inside)
     return inside
 
