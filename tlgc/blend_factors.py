@@ -24,15 +24,21 @@ between the demonstrations' crossings; a bend folds the sections):
 On most samples ``p_i = 0`` and ``s_i = 1``; the factor is smooth in ``w``.
 
 Both are fitted on *probe weights* (:func:`probe_weights`: a grid on the
-simplex without its vertices and centre, and weights next to each vertex) at
+simplex without its vertices and centre, weights next to each vertex, and
+weights along each edge) at
 every :data:`STRIDE`-th sample, where the coarse ones find a probe point near
 the boundary. A probe point of ratio ``r > 1 - MARGIN / 2``
 (:func:`tlgc._section_ratio.ratios`, the membership ratio of
 :func:`tlgc.contains`) asks to be brought to ``(1 - MARGIN) / r`` of its
 offset, which the radial scaling about ``c_i`` nearly gives, and the pull is
 raised until every shrunk probe point is within ``1 - MARGIN / 2`` (a few
-rounds). Where some probe point or demonstration is still outside, the squeeze
-takes the largest of a few levels for which all of them are within that bound.
+rounds). Where a row is pulled, the blends next to a demonstration sweep the
+segment from it towards ``c_i`` as the weights leave it (``lambda^p`` falls
+continuously from 1), so the squeeze is capped where that segment leaves the
+cylinder (the fold): at the largest level, on a grid of :data:`_STEP`, below
+which the segments of every demonstration are within the bound. Where some
+probe point or demonstration is still outside, the squeeze takes the largest
+level on that grid for which all of them are within it.
 The factors then take the most shrinking value within a stride and follow the
 skill's upper envelope (:func:`tlgc.fit.upper_envelope`), so that they never
 shrink less than a sample asked; checks of the smoothed factors squeeze the
@@ -77,18 +83,21 @@ STRIDE = 4
 # At most this many grid weights: the grid is as fine as that allows.
 _MAX_GRID = 40
 # Fractions of the way from a vertex towards each other vertex, and towards the
-# others' mean, of the probe weights next to the vertices.
+# others' mean, of the probe weights next to the vertices; and towards each
+# other vertex, of those along the edges.
 _NEAR = (0.05, 0.12)
+_EDGE = (0.2, 0.3, 0.4)
 # Rows whose coarse probe points all have ratios below 1 - _SCREEN are not
 # tested further.
 _SCREEN = 0.1
 # Pulls and deficits below this are round-off of the smoothing.
 _ROUND_OFF = 1e-12
-# Rounds of raising the pull; checks of the smoothed factors; levels of the
-# squeeze, largest first.
+# Rounds of raising the pull; checks of the smoothed factors; the squeeze's
+# grid, and its levels largest first.
 _ROUNDS = 4
 _CHECKS = 8
-_SQUEEZE = (0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0)
+_STEP = 0.02
+_LEVELS = 1.0 - _STEP * np.arange(1, round(1.0 / _STEP) + 1)
 
 
 def concentration(weights: FloatArray) -> FloatArray:
@@ -112,8 +121,11 @@ def probe_weights(n: int) -> tuple[FloatArray, int]:
     :data:`_NEAR`. Then the grid ``{m / res : sum m = res}`` on the simplex
     (``res`` the finest, up to 6, that keeps at most :data:`_MAX_GRID` points)
     without its vertices and centre (a demonstration, and the mean, where
-    ``v = 0``), and ``(1 - f) e_j + f e_k`` and ``(1 - f) e_j + f (1 - e_j) /
-    (n - 1)`` for every ``j != k`` and ``f`` in :data:`_NEAR`.
+    ``v = 0``), ``(1 - f) e_j + f e_k`` and ``(1 - f) e_j + f (1 - e_j) /
+    (n - 1)`` for every ``j != k`` and ``f`` in :data:`_NEAR`, and ``(1 - f)
+    e_j + f e_k`` for ``f`` in :data:`_EDGE` (a blend of two demonstrations
+    crosses a spline section's concave stretch between their crossings: with
+    only the grid there, blends between its points left by up to 1.4 %).
     """
     if n < 2:
         return np.zeros((0, max(n, 1))), 0
@@ -138,6 +150,9 @@ def probe_weights(n: int) -> tuple[FloatArray, int]:
     for f in _NEAR:
         for j in range(n):
             rows.append((1.0 - f) * eye[j] + f * (1.0 - eye[j]) / (n - 1))
+            rows.extend((1.0 - f) * eye[j] + f * eye[k] for k in range(n) if k != j)
+    for f in _EDGE:
+        for j in range(n):
             rows.extend((1.0 - f) * eye[j] + f * eye[k] for k in range(n) if k != j)
     seen = {tuple(np.round(w, 12)) for w in coarse}
     rest = []
@@ -177,20 +192,35 @@ def factors(model: GeneralizedCylinder) -> Factors:
     if len(probes):
         rows = np.unique(np.append(np.arange(0, k, STRIDE), k - 1))
         fit = _Fit(model, probes, rows, n_coarse)
-        p, s = fit.pulls(), np.ones(len(rows))
-        bad = np.flatnonzero(fit.failing(p, s))
-        for _ in range(_CHECKS):
-            s = fit.squeeze(p, s, bad)
-            pull, squeeze = _smooth(rows, p, s, k)
-            p, s = pull[rows], np.minimum(s, squeeze[rows])
-            bad = np.flatnonzero(fit.failing(p, s))
-            if len(bad) == 0:
-                break
+        pull, squeeze = _fitted(fit, rows, fit.pulls(), k)
     for arr in (pull, squeeze):
         arr.setflags(write=False)
     out = Factors(pull, squeeze)
     model._cache["blend_factors"] = out
     return out
+
+
+def _fitted(
+    fit: _Fit, rows: IntArray, p: FloatArray, k: int
+) -> tuple[FloatArray, FloatArray]:
+    """Pull and squeeze (k,) of every sample from the sampled rows' pulls ``p``.
+
+    Caps the squeeze of the pulled rows at their demonstrations' segments
+    (:meth:`_Fit.capped`), squeezes the rows that still fail, smooths, and
+    checks again (at most :data:`_CHECKS` times).
+    """
+    s = fit.capped(p, np.ones(len(rows)))
+    bad = np.flatnonzero(fit.failing(p, s))
+    pull, squeeze = np.zeros(k), np.ones(k)
+    for _ in range(_CHECKS):
+        s = fit.squeeze(p, s, bad)
+        pull, squeeze = _smooth(rows, p, s, k)
+        p, smooth = pull[rows], np.minimum(s, squeeze[rows])
+        s = fit.capped(p, smooth)
+        bad = np.flatnonzero(fit.failing(p, s))
+        if len(bad) == 0 and (s == smooth).all():
+            break
+    return pull, squeeze
 
 
 def demo_pairs(model: GeneralizedCylinder) -> IntArray:
@@ -237,6 +267,8 @@ class _Fit:
         with np.errstate(divide="ignore"):
             self.log_l = np.log(concentration(weights))[:, None]
         self.hint = np.rint(weights @ demo_pairs(model)[:, rows]).astype(np.intp)
+        self.rows = rows
+        self.tops = np.full(len(rows), np.nan)
 
     def ratios(self, scale: FloatArray, cols: IntArray) -> FloatArray:
         """Ratios (t, c) of the first t weights at ``scale`` (t, c) in rows ``cols``."""
@@ -250,6 +282,40 @@ class _Fit:
         # Where these points were walked to is where they will be next time.
         self.hint[:t, cols] = pairs.reshape(t, len(cols))
         return r.reshape(t, len(cols))
+
+    def capped(self, p: FloatArray, s: FloatArray) -> FloatArray:
+        """``s`` at most the demonstrations' segment tops where ``p > 0``.
+
+        A pulled row shrinks the blends next to a demonstration continuously
+        from it towards ``c_i`` (``lambda^p`` falls from 1): the whole segment
+        from ``c_i`` to each squeezed demonstration must be inside. Its top is
+        the largest level on the squeeze's grid (:data:`_STEP`) below which
+        every level holds (computed once per row).
+        """
+        on = np.flatnonzero(p > 0.0)
+        todo = on[np.isnan(self.tops[on])]
+        if len(todo):
+            self.tops[todo] = self._segment_tops(todo)
+        out = s.copy()
+        out[on] = np.minimum(s[on], self.tops[on])
+        return out
+
+    def _segment_tops(self, cols: IntArray) -> FloatArray:
+        """Return the segment tops (c,) of rows ``cols`` (:meth:`capped`)."""
+        levels = _LEVELS[::-1][1:]  # ascending, without 0
+        n = len(self.demos)
+        c = self.c[cols]
+        offsets = self.demos[:, cols] - c  # (n, c, 3)
+        pts = c + levels[:, None, None, None] * offsets  # (levels, n, c, 3)
+        # Between the demonstrations' pairs and the rows' own.
+        pairs = levels[:, None, None] * self.hint[-n:, cols]
+        pairs += (1.0 - levels[:, None, None]) * self.rows[cols]
+        r = _section_ratio.ratios(
+            self.model, pts.reshape(-1, 3), np.rint(pairs).astype(np.intp).ravel()
+        )
+        fails = (r.reshape(len(levels), -1, len(cols)) > 1.0 - MARGIN / 2).any(axis=1)
+        first = np.where(fails.any(axis=0), np.argmax(fails, axis=0), len(levels))
+        return np.where(first == len(levels), 1.0, np.r_[0.0, levels][first])
 
     def scale(self, p: FloatArray, s: FloatArray) -> FloatArray:
         """``s lambda^p`` (t + n, len(p)) of every probe weight and vertex."""
@@ -299,10 +365,13 @@ class _Fit:
         return out
 
     def squeeze(self, p: FloatArray, s: FloatArray, cols: IntArray) -> FloatArray:
-        """``s`` with rows ``cols`` at the largest level (below theirs) that holds."""
+        """``s`` with rows ``cols`` at the largest level (below theirs) that holds.
+
+        The levels: ``1 - STEP, 1 - 2 STEP, ..., 0`` (:data:`_STEP`).
+        """
         s = s.copy()
         todo = cols
-        for level in _SQUEEZE:
+        for level in _LEVELS:
             if len(todo) == 0:
                 break
             trial = np.minimum(s[todo], level)

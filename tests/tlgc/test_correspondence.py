@@ -478,6 +478,31 @@ def test_paper_demos_and_their_blends_stay_inside(
 
 
 @needs_paper_data
+def test_paper_starts_next_to_a_demonstration_stay_inside(
+    paper_set: tuple[str, np.ndarray, tuple[int, int]],
+) -> None:
+    # As the weights leave a demonstration, the pull sweeps its blends along
+    # the segment from it towards the directrix; where the sections fold
+    # (reaching1, samples 350-410) that segment leaves the cylinder, and a
+    # squeeze that held the demonstration and the probe weights once let a
+    # start 0.5 % of the way to its neighbours out by 1.2 %.
+    name, demos, trim = paper_set
+    model = tlgc.encode(demos, cross_section="spline", trim=trim)
+    firsts = model.trimmed_demos[:, 0]
+    n = len(firsts)
+    eye = np.eye(n)
+    rest = (1.0 - eye) / (n - 1)
+    weights = [
+        (1.0 - f) * eye[j] + f * towards
+        for f in np.geomspace(1e-3, 0.3, 12)
+        for j in range(n)
+        for towards in [rest[j], *(eye[k] for k in range(n) if k != j)]
+    ]
+    paths = reproduce(model, np.asarray(weights) @ firsts)
+    assert _inside(model, paths).all(), name
+
+
+@needs_paper_data
 def test_paper_starts_over_the_first_section_stay_inside_and_start_there(
     paper_set: tuple[str, np.ndarray, tuple[int, int]],
 ) -> None:
