@@ -79,10 +79,13 @@ class ReproduceRequest(Message):
         ``(x, y, z, w)``), for a skill with orientation; default the skill's
         mean orientation there. Outside the demonstrated spread it is refused
         or clamped as ``outside`` says. A position-only skill refuses it.
-    correspondence : {"polar", "demos"}
+    correspondence : {"demos", "polar"}, optional
         How the start relates to the skill (:func:`tlgc.reproduce`): the
-        paper's polar coordinates in the first section (the default), or the
-        extension's weights among the demonstrations.
+        extension's weights among the demonstrations, or the paper's polar
+        coordinates in the first section. Default: the skill's
+        (:func:`tlgc.correspondence.default_correspondence`: ``"demos"``, or
+        ``"polar"`` for a skill of the ``reference`` profile); the reply says
+        which ran.
     strategy : {"fixed", "adaptive", "convergent", "divergent"}
     eta_f, gamma : float, optional
         For ``strategy="adaptive"``: the final ratio in [0, 1] and its decay
@@ -123,7 +126,7 @@ class ReproduceRequest(Message):
     robot: RobotName
     start: Point3 | None = None
     start_orientation: Quaternion | None = None
-    correspondence: Correspondence = "polar"
+    correspondence: Correspondence | None = None
     strategy: Strategy = "fixed"
     eta_f: Annotated[float, Field(ge=0, le=1)] | None = None
     gamma: Annotated[float, Field(ge=0, le=MAX_GAMMA)] | None = None
@@ -151,7 +154,7 @@ class ReproduceReply(Message):
     robot : str
     start : (float, float, float)
         The first point of the reproduction, [m].
-    correspondence : {"polar", "demos"}
+    correspondence : {"demos", "polar"}
         The correspondence that ran.
     cartesian_path : Array, float (K, 3), [m]
         The reproduction (generalized, avoiding obstacles, corrected).
@@ -197,7 +200,7 @@ class ReproduceReply(Message):
     revision: Annotated[int, Field(ge=1)]
     robot: RobotName
     start: Point3
-    correspondence: Correspondence = "polar"
+    correspondence: Correspondence = "demos"
     cartesian_path: Points
     orientations: Quaternions | None = None
     path_times: Times

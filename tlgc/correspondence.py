@@ -73,7 +73,14 @@ from tlgc.polar import (
     start_coordinates,
 )
 
-__all__ = ["CORRESPONDENCES", "Correspondence", "demo_paths", "joined_paths", "shrink"]
+__all__ = [
+    "CORRESPONDENCES",
+    "Correspondence",
+    "default_correspondence",
+    "demo_paths",
+    "joined_paths",
+    "shrink",
+]
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -84,6 +91,15 @@ CORRESPONDENCES: tuple[Correspondence, ...] = ("demos", "polar")
 _BETA_SLACK = 1e-9
 # Path samples reproduced at once (about 50 MB a copy of them).
 _BLOCK_POINTS = 1 << 21
+
+
+def default_correspondence(model: GeneralizedCylinder) -> Correspondence:
+    """Return the correspondence :func:`tlgc.reproduce` uses when given none.
+
+    ``"demos"``; ``"polar"`` for a model of the ``reference`` profile (the
+    authors' code has only the paper's).
+    """
+    return "polar" if model.profile == "reference" else "demos"
 
 
 def shrink(model: GeneralizedCylinder) -> Factors:

@@ -12,9 +12,10 @@ with ``eta_i = eta_0`` (fixed ratio) or, for the adaptive ratio (eq. 10),
 ``u`` is the arc length along the directrix in [m] (so ``eta_1 = eta_0``).
 
 Two correspondences between the start and the skill (``correspondence``):
-``"polar"`` is the paper's, above (the default); ``"demos"`` (an extension) keeps
-the start's relation to the demonstrations themselves: its barycentric weights
-among their starts, carried along the skill (:mod:`tlgc.correspondence`).
+``"polar"`` is the paper's, above; ``"demos"`` (an extension, the default for the
+``paper`` profile) keeps the start's relation to the demonstrations themselves:
+its barycentric weights among their starts, carried along the skill
+(:mod:`tlgc.correspondence`).
 
 Start off the first section's plane (``paper`` profile): the reproduction starts
 exactly there and joins the skill smoothly (:mod:`tlgc.approach`), within the
@@ -41,7 +42,12 @@ from tlgc.corrections import (
     apply_orientation_corrections,
     as_corrections,
 )
-from tlgc.correspondence import CORRESPONDENCES, Correspondence, joined_paths
+from tlgc.correspondence import (
+    CORRESPONDENCES,
+    Correspondence,
+    default_correspondence,
+    joined_paths,
+)
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
 from tlgc.obstacles import AVOIDANCE, Avoidance, avoid, check_clear
@@ -82,7 +88,7 @@ def reproduce(
     avoidance: Avoidance = "ratio",
     clearance: float = 0.0,
     corrections: Sequence[Correction] = (),
-    correspondence: Correspondence = "polar",
+    correspondence: Correspondence | None = None,
     start_orientation: npt.ArrayLike | None = None,
 ) -> FloatArray | Poses:
     """Reproduce the skill from one start point or a batch of them.
@@ -119,15 +125,14 @@ def reproduce(
     corrections : sequence of Correction
         Constraint-based refinements (paper §6.2), applied last; see
         :func:`tlgc.corrections.apply_corrections`.
-    correspondence : {"polar", "demos"}
-        Default ``"polar"``: ``"demos"`` does not yet meet every target of the
-        comparison (``benchmarks/results/compare.md``: its spread stays below
-        ProMP's on three of the five paper sets). ``"demos"``: blend the
-        demonstrations with the start's barycentric weights among their
-        starts (:mod:`tlgc.correspondence`; the strategies
-        move the weights); ``"polar"``: the paper's, the start's polar
-        coordinates in the first section (the strategies move the ratio). The
-        ``reference`` profile has only ``"polar"``.
+    correspondence : {"demos", "polar"}, optional
+        ``"demos"``: blend the demonstrations with the start's barycentric
+        weights among their starts (:mod:`tlgc.correspondence`; the
+        strategies move the weights); ``"polar"``: the paper's, the start's
+        polar coordinates in the first section (the strategies move the
+        ratio). Default: ``"demos"``, or ``"polar"`` for the ``reference``
+        profile, which has only that one
+        (:func:`tlgc.correspondence.default_correspondence`).
     start_orientation : array-like, shape (..., 4) or (..., 3, 3), optional
         The tool's orientation at the start (``world_R_tool``), for a skill with
         orientations: unit quaternions, scalar-last ``(x, y, z, w)``, or
@@ -158,6 +163,8 @@ def reproduce(
         move the path into an obstacle or contradict each other.
     """
     outside = _checks.check_option(outside, "outside", OUTSIDE)  # type: ignore[assignment]
+    if correspondence is None:
+        correspondence = default_correspondence(model)
     correspondence = _checks.check_option(
         correspondence, "correspondence", CORRESPONDENCES
     )  # type: ignore[assignment]

@@ -183,9 +183,10 @@ COMMANDS: Final[tuple[Command, ...]] = (
             flag(
                 "--correspondence",
                 choices=CORRESPONDENCES,
-                default="polar",
-                help="polar: the paper's start coordinates (default); demos: the "
-                "start's weights among the demonstrations",
+                default=None,
+                help="demos: the start's weights among the demonstrations; polar: "
+                "the paper's start coordinates (default: the skill's, demos or, "
+                "for the reference profile, polar)",
             ),
             flag("--strategy", choices=STRATEGIES, default="fixed"),
             flag(

@@ -31,6 +31,7 @@ from sim_robot.moves import point_to_point
 from sim_robot.path_smoothing import smooth_path
 from sim_robot.path_timing import TimedPath, time_joint_path
 from sim_robot.trajectory import TimedTrajectory
+from tlgc.correspondence import Correspondence, default_correspondence
 
 # ReproductionError and reproduction_errors are the planner's to export too.
 __all__ = [
@@ -72,6 +73,8 @@ class Plan:
 
     Attributes
     ----------
+    correspondence : {"demos", "polar"}
+        The one that ran (:func:`tlgc.reproduce`).
     path : ndarray, shape (K, 3)
         The reproduction, [m].
     orientations : ndarray, shape (K, 4), optional
@@ -95,6 +98,7 @@ class Plan:
     reproduce_ms, ik_ms, timing_ms : float
     """
 
+    correspondence: Correspondence
     path: FloatArray
     orientations: FloatArray | None
     path_times: FloatArray
@@ -194,10 +198,11 @@ class Planner:
         fixes = list(corrections) if req.apply_corrections else []
         start, outside = tlgc.reproduction_start(req.start, x_now, req.outside)
         turn = req.start_orientation
+        correspondence = req.correspondence or default_correspondence(model)
         reproduced = tlgc.reproduce(
             model,
             start,
-            correspondence=req.correspondence,
+            correspondence=correspondence,
             strategy=req.strategy,
             eta_f=req.eta_f,
             gamma=req.gamma,
@@ -230,6 +235,7 @@ class Planner:
         t3 = time.perf_counter()
         s_points = np.interp(smoothed.arc_length, smoothed.params, timed.knots)
         return Plan(
+            correspondence=correspondence,
             path=path,
             orientations=orientations,
             path_times=timed.times_at(s_points),
@@ -306,7 +312,7 @@ def reply_of(
         revision=revision,
         robot=robot.name,
         start=(float(p0[0]), float(p0[1]), float(p0[2])),
-        correspondence=req.correspondence,
+        correspondence=plan.correspondence,
         cartesian_path=Array.from_numpy(plan.path),
         orientations=(
             None if plan.orientations is None else Array.from_numpy(plan.orientations)

@@ -543,3 +543,25 @@ def test_a_batch_in_blocks_equals_the_batch_at_once(
         np.testing.assert_array_equal(blocks, whole)
         with pytest.raises(tlgc.InvalidInput, match="start"):
             reproduce(model, starts, correspondence=correspondence)
+
+
+def test_the_demos_are_the_default_and_the_reference_profile_keeps_the_papers(
+    model: tlgc.GeneralizedCylinder,
+) -> None:
+    starts = np.concatenate((model.trimmed_demos[:, 0], _blends(model, 5, 3)))
+    np.testing.assert_array_equal(
+        tlgc.reproduce(model, starts),
+        tlgc.reproduce(model, starts, correspondence="demos"),
+    )
+    assert not np.allclose(
+        tlgc.reproduce(model, starts),
+        tlgc.reproduce(model, starts, correspondence="polar"),
+    )
+    assert tlgc.correspondence.default_correspondence(model) == "demos"
+    authors = tlgc.encode(list(model.demos), profile="reference")
+    assert tlgc.correspondence.default_correspondence(authors) == "polar"
+    start = authors.directrix[0]
+    np.testing.assert_array_equal(
+        tlgc.reproduce(authors, start),
+        tlgc.reproduce(authors, start, correspondence="polar"),
+    )

@@ -171,26 +171,35 @@ def test_a_synthetic_skill_is_executed_on_its_path(robot_name: str) -> None:
     assert reply.trajectory.n_samples == plan.trajectory.times.size
 
 
-def test_the_demos_correspondence_runs_when_asked_and_the_reply_says_so() -> None:
+def test_the_demos_correspondence_runs_by_default_and_the_reply_says_which_ran() -> (
+    None
+):
     model = reach_model()
     arm = Arm(sim_robot.load_robot("jaco"))
     start = tuple(float(c) for c in model.trimmed_demos[1, 0])
-    req = ReproduceRequest(
-        skill="reach", robot="jaco", start=start, correspondence="demos"
-    )
-    plan = planner().plan(model, req, arm.q)
+    at = np.array(start)
+    default = ReproduceRequest(skill="reach", robot="jaco", start=start)
+    assert default.correspondence is None
+    plan = planner().plan(model, default, arm.q)
     np.testing.assert_allclose(
-        plan.path,
-        tlgc.reproduce(model, np.array(start), correspondence="demos"),
-        atol=1e-12,
+        plan.path, tlgc.reproduce(model, at, correspondence="demos"), atol=1e-12
     )
     # From a demonstration's own start, the extension follows that demonstration.
-    assert not np.allclose(
-        plan.path, tlgc.reproduce(model, np.array(start), correspondence="polar")
+    polar_path = tlgc.reproduce(model, at, correspondence="polar")
+    assert not np.allclose(plan.path, polar_path)
+    assert reply_of(arm.robot, default, 1, plan).correspondence == "demos"
+    asked = ReproduceRequest(
+        skill="reach", robot="jaco", start=start, correspondence="polar"
     )
-    assert reply_of(arm.robot, req, 1, plan).correspondence == "demos"
-    polar = ReproduceRequest(skill="reach", robot="jaco", start=start)
-    assert polar.correspondence == "polar"
+    plan = planner().plan(model, asked, arm.q)
+    np.testing.assert_allclose(plan.path, polar_path, atol=1e-12)
+    assert reply_of(arm.robot, asked, 1, plan).correspondence == "polar"
+    # A skill of the reference profile has only the paper's.
+    authors = tlgc.encode(
+        list(model.demos), cross_section="circle", profile="reference"
+    )
+    plan = planner().plan(authors, default, arm.q)
+    assert reply_of(arm.robot, default, 1, plan).correspondence == "polar"
 
 
 def test_the_start_is_solved_once_and_seeds_the_path(
