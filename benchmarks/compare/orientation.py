@@ -62,8 +62,8 @@ HOW = """\
   `tlgc.contains` checks unit norm to 1e-6.
 - **TLGC**: `tlgc.encode(positions, orientations=..., cross_section=...)`, then
   `tlgc.reproduce(model, p0, start_orientation=q0, strategy="fixed"|"convergent")`
-  with the default correspondence, `"polar"`. The orientations do not depend on
-  the correspondence; the positions do (the main comparison runs `"demos"` too).
+  with the default correspondence, `"demos"`. The orientations do not depend on
+  the correspondence; the positions do (the main comparison runs `"polar"` too).
   A start outside the first section or cone is moved onto its boundary
   (`outside="clamp"`), counted in the notes by which part was outside.
 - **CartesianDMP**: `movement_primitives.dmp.CartesianDMP(execution_time=1,

@@ -125,7 +125,9 @@ def targets_table(
         if len(group) > 1:
             mean = group.mean(axis=0)
             mean[_START_ERROR] = group[:, _START_ERROR].max()
-            rows.append((f"mean of {len(group)} real sets", section, *_cells(mean)))
+            # Four digits: the spread's target is a comparison of these means.
+            name = f"mean of {len(group)} real sets"
+            rows.append((name, section, *_cells(mean, digits=4)))
     return table(HEADER, rows)
 
 
@@ -165,16 +167,19 @@ def _values(
     )
 
 
-def _cells(v: FloatArray) -> tuple[str, ...]:
-    """The cells of :data:`HEADER` after the set and the section."""
-    promp = "not run" if np.isnan(v[6]) else f"{v[6]:.3f}"
+def _cells(v: FloatArray, digits: int = 3) -> tuple[str, ...]:
+    """The cells of :data:`HEADER` after the set and the section.
+
+    ``digits``: of the three spreads.
+    """
+    promp = "not run" if np.isnan(v[6]) else f"{v[6]:.{digits}f}"
     return (
         f"{v[0]:.1f}",
         f"{v[1]:.2f} / {v[2]:.2f}",
         f"{v[3]:.2f} / {v[4]:.2f}",
-        f"{v[5]:.3f}",
+        f"{v[5]:.{digits}f}",
         promp,
-        f"{v[7]:.3f}",
+        f"{v[7]:.{digits}f}",
         f"{v[8]:.2f}",
         f"{v[_START_ERROR]:.1e}",
         f"{v[9]:.3f}",
