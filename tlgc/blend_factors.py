@@ -209,12 +209,15 @@ def _fitted(
     (:meth:`_Fit.capped`), squeezes the rows that still fail, smooths, and
     checks again (at most :data:`_CHECKS` times).
     """
+    asked = p
     s = fit.capped(p, np.ones(len(rows)))
     bad = np.flatnonzero(fit.failing(p, s))
     pull, squeeze = np.zeros(k), np.ones(k)
     for _ in range(_CHECKS):
         s = fit.squeeze(p, s, bad)
-        pull, squeeze = _smooth(rows, p, s, k)
+        # The pull: the envelope of the rows' own (smoothing the smoothed pull
+        # again widened it at every check).
+        pull, squeeze = _smooth(rows, asked, s, k)
         p, smooth = pull[rows], np.minimum(s, squeeze[rows])
         s = fit.capped(p, smooth)
         bad = np.flatnonzero(fit.failing(p, s))
