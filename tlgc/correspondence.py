@@ -1,10 +1,12 @@
 """Reproduce by the start's relation to the demonstrations (``correspondence="demos"``).
 
-An extension beyond the paper. Notation: ``X_j[i]`` is demonstration ``j``'s
-kept sample ``i`` (time-aligned with the directrix sample ``c_i``, which is
-their mean), ``w`` the start's convex weights among the demonstrations' starts
-(:mod:`tlgc.barycentric`: barycentric coordinates of the start among their
-first samples). The reproduction blends the demonstrations' ``i``-th samples,
+An extension beyond the paper, and :func:`tlgc.reproduce`'s default for a model
+of the ``paper`` profile (:func:`default_correspondence`). Notation: ``X_j[i]``
+is demonstration ``j``'s kept sample ``i`` (time-aligned with the directrix
+sample ``c_i``, which is their mean), ``w`` the start's convex weights among the
+demonstrations' starts (:mod:`tlgc.barycentric`: barycentric coordinates of the
+start among their first samples). The reproduction blends the demonstrations'
+``i``-th samples,
 
     D_i = c_i + f_i(w(i)) (sum_j w_j(i) X_j[i] - c_i),
 
