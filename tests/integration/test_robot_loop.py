@@ -156,9 +156,22 @@ def test_cli_reproduces_and_executes_on_both_robots(robots: Cluster) -> None:
             robots.endpoint,
         )
         assert done.returncode == 0, done.stderr
-        assert f"{SKILL} revision 1 on {robot}" in done.stdout
+        assert f"{SKILL} revision 1 on {robot} (demos correspondence)" in done.stdout
         assert "skill: success" in done.stdout
         assert "executed path within" in done.stdout
+    # The paper's, when asked: the reply over the wire says which one ran.
+    asked = robots.tlgc(
+        "reproduce",
+        SKILL,
+        "--robot",
+        "jaco",
+        "--correspondence",
+        "polar",
+        "--connect",
+        robots.endpoint,
+    )
+    assert asked.returncode == 0, asked.stderr
+    assert f"{SKILL} revision 1 on jaco (polar correspondence)" in asked.stdout
 
 
 def test_cli_refuses_bad_requests_and_nothing_moves(robots: Cluster) -> None:

@@ -77,6 +77,15 @@ def test_the_start_orientation_travels_named(
     assert "orientations" not in capsys.readouterr().out
 
 
+def test_the_correspondence_is_the_skills_unless_asked(
+    sent: list[ReproduceRequest],
+) -> None:
+    assert main(["reproduce", "reach", "--robot", "jaco"]) == 0
+    argv = ["reproduce", "reach", "--robot", "jaco", "--correspondence", "polar"]
+    assert main(argv) == 0
+    assert [req.correspondence for req in sent] == [None, "polar"]
+
+
 @pytest.mark.parametrize(
     ("value", "why"),
     [("0,0,1", "expected 4 numbers, got 3"), ("0,0,0.5,0.5", "norm 1, got 0.707")],
