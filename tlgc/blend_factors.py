@@ -192,7 +192,7 @@ def factors(model: GeneralizedCylinder) -> Factors:
     if len(probes):
         rows = np.unique(np.append(np.arange(0, k, STRIDE), k - 1))
         fit = _Fit(model, probes, rows, n_coarse)
-        pull, squeeze = _fitted(fit, rows, fit.pulls(), k)
+        pull, squeeze = _fitted(fit, fit.pulls(), k)
     for arr in (pull, squeeze):
         arr.setflags(write=False)
     out = Factors(pull, squeeze)
@@ -200,16 +200,14 @@ def factors(model: GeneralizedCylinder) -> Factors:
     return out
 
 
-def _fitted(
-    fit: _Fit, rows: IntArray, p: FloatArray, k: int
-) -> tuple[FloatArray, FloatArray]:
-    """Pull and squeeze (k,) of every sample from the sampled rows' pulls ``p``.
+def _fitted(fit: _Fit, asked: FloatArray, k: int) -> tuple[FloatArray, FloatArray]:
+    """Pull and squeeze (k,) of every sample from the sampled rows' pulls ``asked``.
 
     Caps the squeeze of the pulled rows at their demonstrations' segments
     (:meth:`_Fit.capped`), squeezes the rows that still fail, smooths, and
     checks again (at most :data:`_CHECKS` times).
     """
-    asked = p
+    rows, p = fit.rows, asked
     s = fit.capped(p, np.ones(len(rows)))
     bad = np.flatnonzero(fit.failing(p, s))
     pull, squeeze = np.zeros(k), np.ones(k)
