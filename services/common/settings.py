@@ -11,9 +11,12 @@ parsed flags become settings with :meth:`ServiceSettings.from_args`.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import logging
 import os
 import re
+import signal
+import sys
 import tomllib
 import types
 import typing
@@ -383,7 +386,18 @@ def common_flags(args: argparse.Namespace) -> dict[str, Any]:
     return {n: getattr(args, n, None) for n in COMMON}
 
 
+#: The signal on which a process that called :func:`configure_logging` writes
+#: every thread's stack to stderr (:mod:`faulthandler`) and goes on; ``tlgc up``
+#: sends it to a process that does not stop before it kills it.
+STACKS_SIGNAL: Final = signal.SIGUSR1
+
+
 def configure_logging(level: str = "INFO") -> None:
-    """Log ``name: message`` lines with a time stamp to stderr."""
+    """Log ``name: message`` lines with a time stamp to stderr.
+
+    Also writes every thread's stack to stderr on :data:`STACKS_SIGNAL`.
+    """
     logging.basicConfig(format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     logging.getLogger().setLevel(getattr(logging, level, logging.INFO))
+    if sys.__stderr__ is not None:  # the process's own (not a test's capture)
+        faulthandler.register(STACKS_SIGNAL, file=sys.__stderr__, all_threads=True)

@@ -10,6 +10,7 @@ only ``tlgc up``, which stops them in order; on Linux they also get SIGTERM if
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import logging
 import os
@@ -27,7 +28,7 @@ from schemas import topics
 from schemas.system import ServiceStatus, StatusRequest
 from schemas.vocabulary import ROBOT_MODELS
 from services.common.health import alive, wait_alive
-from services.common.settings import ServiceSettings
+from services.common.settings import STACKS_SIGNAL, ServiceSettings
 from services.common.transport import (
     RequestError,
     ServiceUnavailable,
@@ -40,6 +41,8 @@ log = logging.getLogger("tlgc.up")
 
 STOP_GRACE_S = 10.0  # a learner finishes its running learns before it exits
 _PR_SET_PDEATHSIG = 1
+# Time a process that does not stop gets to write its stacks before SIGKILL.
+_STACKS_WAIT_S = 0.5
 
 
 class StartError(RuntimeError):
@@ -247,7 +250,11 @@ class System:
 
 
 def _stop_together(children: Sequence[Child], grace_s: float) -> None:
-    """SIGTERM the running ``children`` at once; SIGKILL those left at ``grace_s``."""
+    """SIGTERM the running ``children`` at once; SIGKILL those left at ``grace_s``.
+
+    One left is first asked for its threads' stacks (:data:`STACKS_SIGNAL`),
+    which it writes to its stderr: what it was stuck in, before it is killed.
+    """
     running = [
         (c, c.process)
         for c in children
@@ -261,11 +268,16 @@ def _stop_together(children: Sequence[Child], grace_s: float) -> None:
             proc.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             log.warning(
-                "%s (pid %d) did not stop in %g s; killing it",
+                "%s (pid %d) did not stop in %g s; its threads' stacks are on "
+                "its stderr; killing it",
                 child.service,
                 proc.pid,
                 grace_s,
             )
+            proc.send_signal(STACKS_SIGNAL)
+            # The dump is written by the process's own C handler, at once.
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(_STACKS_WAIT_S)
             proc.kill()
             proc.wait()
 

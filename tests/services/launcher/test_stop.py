@@ -3,7 +3,8 @@
 The children here are small Python processes that note their SIGTERM in a
 shared file. A child then waits for the SIGTERM of every peer of its batch
 before it exits (0 if they all came, 3 if not within 5 s), so stopping a batch
-one by one shows as exit 3; a stubborn child ignores SIGTERM altogether.
+one by one shows as exit 3; a stubborn child ignores SIGTERM altogether (and,
+as every service does, writes its threads' stacks on the stacks signal).
 """
 
 from __future__ import annotations
@@ -12,12 +13,15 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import IO
 
 from services.launcher.system import Child, System
 
 CHILD = """
 import signal, sys, time
+from services.common.settings import configure_logging
 log, name, peers, stubborn = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4] == "1"
+configure_logging("WARNING")
 def on_term(*_):
     with open(log, "a") as f:
         f.write(name + "\\n")
@@ -37,7 +41,14 @@ while True:
 """
 
 
-def child(service: str, log: Path, peers: str = "", *, stubborn: bool = False) -> Child:
+def child(
+    service: str,
+    log: Path,
+    peers: str = "",
+    *,
+    stubborn: bool = False,
+    stderr: IO[bytes] | None = None,
+) -> Child:
     argv = [
         sys.executable,
         "-c",
@@ -47,7 +58,7 @@ def child(service: str, log: Path, peers: str = "", *, stubborn: bool = False) -
         peers or service,
         "1" if stubborn else "0",
     ]
-    return Child(service, argv, subprocess.Popen(argv))
+    return Child(service, argv, subprocess.Popen(argv, stderr=stderr))
 
 
 def wait_ready(log: Path, children: list[Child]) -> None:
@@ -88,12 +99,17 @@ def test_a_child_that_ignores_sigterm_is_killed_and_the_rest_still_stop(
 ) -> None:
     log = tmp_path / "terms"
     system = System(listen="tcp/127.0.0.1:1", services={})
-    system.children = [
-        child("router", log),
-        child("learner", log, stubborn=True),
-        child("perception", log, "learner,perception"),
-    ]
-    wait_ready(log, system.children)
-    system.stop(grace_s=3.0)
+    with (tmp_path / "learner.err").open("wb") as err:
+        system.children = [
+            child("router", log),
+            child("learner", log, stubborn=True, stderr=err),
+            child("perception", log, "learner,perception"),
+        ]
+        wait_ready(log, system.children)
+        system.stop(grace_s=3.0)
     assert exit_codes(system) == {"router": 0, "learner": -9, "perception": 0}
     assert log.read_text().split()[-1] == "router"
+    # Before the kill it wrote where it was: its main thread, in the sleep loop.
+    stacks = (tmp_path / "learner.err").read_text()
+    assert "Current thread" in stacks
+    assert 'File "<string>", line' in stacks
