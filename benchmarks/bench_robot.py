@@ -13,7 +13,9 @@ Tables (markdown):
    the simulator and controller, executed in 10 ms chunks with recording and
    tolerance checks), also with a ``RobotState`` built every 10 ms.
 2. Reproduce (tlgc), IK and time parameterization of a 1500-point skill:
-   p50 / p90 over ``--repeats`` runs of :meth:`services.reproduction.Planner.plan`.
+   p50 / p90 over ``--repeats`` runs of :meth:`services.reproduction.Planner.plan`;
+   then the same generalized to a moved landmark, for new landmarks and for the
+   same landmarks again (the service keeps the generalized skill).
 3. Per dataset and robot (the paper's five sets placed into each robot's box,
    two starts half-way out of the first section): the executed end-effector
    path against the reproduction (RMS / max distance), and the duration over
@@ -52,9 +54,10 @@ from scipy.spatial.transform import Rotation, Slerp
 import sim_robot
 import tlgc
 from schemas.orientation import Quaternion
-from schemas.reproduction import ReproduceRequest
+from schemas.reproduction import Generalization, ReproduceRequest
 from schemas.robot import ExecuteRequest
-from services.reproduction.planner import Plan, Planner, trajectory_message
+from services.reproduction.generalized import GeneralizedModels
+from services.reproduction.planner import Plan, Planner, Scene, trajectory_message
 from services.robot_driver.arm import STATE_PERIOD_STEPS, Arm
 from sim_robot import workspace
 from sim_robot.moves import point_to_point
@@ -219,6 +222,50 @@ def planning_rows(
             f"| {name} | {model.n_points} | {p50[0]:.1f} | {p50[1]:.1f} | "
             f"{p50[2]:.1f} | **{p50[3]:.1f}** | {p90[3]:.1f} | "
             f"{np.percentile(approach, 50):.1f} |"
+        )
+    return rows
+
+
+def landmark_rows(
+    planner: Planner,
+    model_of: Callable[[str], tlgc.GeneralizedCylinder],
+    repeats: int,
+) -> list[str]:
+    """Plan generalized to a moved landmark: new landmarks, then the same again.
+
+    The box (the skill's end) moved 5 cm sideways. New landmarks generalize the
+    skill and prepare the generalized model's blend factors; the same landmarks
+    again reuse both (:mod:`services.reproduction.generalized`). The two kinds
+    of request alternate, so the ratio compares calls of one run.
+    """
+    rows = []
+    for name in ROBOTS:
+        robot = planner.robot(name)
+        model = model_of(name)
+        start = half_way(model, 1)[0]
+        q = sim_robot.solve_ik(robot, start, np.array(workspace.READY[name]))
+        a, b = model.directrix[0], model.directrix[-1]
+        scene = Scene(
+            landmarks={"object": a, "box": b + np.array([0.0, 0.05, 0.0])},
+            reference={"object": a, "box": b},
+        )
+        req = start_request(model, name, start).model_copy(
+            update={"generalize": Generalization()}
+        )
+        planner.plan(model, req, q, scene=scene)  # warm-up
+        times: dict[str, list[tuple[float, float]]] = {"new": [], "same": []}
+        for _ in range(repeats):
+            for kind in ("new", "same"):
+                if kind == "new":
+                    planner.generalized = GeneralizedModels()
+                t0 = time.perf_counter()
+                plan = planner.plan(model, req, q, scene=scene)
+                total = 1e3 * (time.perf_counter() - t0)
+                times[kind].append((plan.reproduce_ms, total))
+        new, same = (np.median(np.array(times[k]), axis=0) for k in ("new", "same"))
+        rows.append(
+            f"| {name} | {model.n_points} | {new[0]:.1f} | {new[1]:.1f} | "
+            f"{same[0]:.1f} | **{same[1]:.1f}** | {new[1] / same[1]:.1f}x |"
         )
     return rows
 
@@ -408,6 +455,14 @@ def main() -> None:
         )
         print("|---|---|---|---|---|---|---|---|")
         for row in planning_rows(planner, model_of, repeats):
+            print(row)
+        print()
+        print(
+            "| robot | points | new landmarks: reproduce ms (p50) | total ms (p50) | "
+            "same landmarks again: reproduce ms (p50) | total ms (p50) | ratio |"
+        )
+        print("|---|---|---|---|---|---|---|")
+        for row in landmark_rows(planner, model_of, repeats):
             print(row)
     print()
     print(

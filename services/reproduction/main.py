@@ -150,9 +150,11 @@ def run(args: argparse.Namespace) -> int:
         service = reproduction_over(session, planner, settings)
 
         def details() -> dict[str, str]:
+            kept = planner.generalized
             return {
                 "robots": ",".join(sorted(planner.robots)),
                 "router": settings.router,
+                "generalized": f"{kept.hits} reused, {kept.misses} computed",
             }
 
         with (

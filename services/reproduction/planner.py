@@ -24,6 +24,7 @@ from schemas.reproduction import ReproduceReply, ReproduceRequest
 from schemas.robot import JointTrajectory
 from schemas.world import ObstacleSet, PointCloud
 from services.reproduction.errors import ReproductionError, reproduction_errors
+from services.reproduction.generalized import GeneralizedModels
 from services.reproduction.joint_path import joint_path, orientations_at, starts_at_pose
 from sim_robot.dynamics import DEFAULT_DT
 from sim_robot.limits import limits_of
@@ -127,10 +128,17 @@ class Planner:
     ----------
     robots : sequence of str
         The robots to load (default every vendored one).
+
+    Attributes
+    ----------
+    generalized : GeneralizedModels
+        The skills generalized to the landmarks of recent requests, kept for
+        the next (:mod:`services.reproduction.generalized`).
     """
 
     def __init__(self, robots: Sequence[str] = sim_robot.ROBOTS) -> None:
         self.robots = {name: sim_robot.load_robot(name) for name in robots}  # type: ignore[arg-type]
+        self.generalized = GeneralizedModels()
 
     def robot(self, name: str) -> sim_robot.Robot:
         """Return the robot named ``name``.
@@ -252,9 +260,8 @@ class Planner:
             timing_ms=1e3 * (t3 - t2),
         )
 
-    @staticmethod
     def _generalized(
-        model: tlgc.GeneralizedCylinder, req: ReproduceRequest, scene: Scene
+        self, model: tlgc.GeneralizedCylinder, req: ReproduceRequest, scene: Scene
     ) -> tuple[tlgc.GeneralizedCylinder, list[str]]:
         spec = req.generalize
         if spec is None:
@@ -269,7 +276,7 @@ class Planner:
                 "generalization needs landmarks, and none have been perceived "
                 "(is perception running?)",
             )
-        return tlgc.generalize_to_landmarks(
+        return self.generalized.get(
             model,
             source,
             scene.landmarks,
