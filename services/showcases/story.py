@@ -57,6 +57,7 @@ from services.launcher.system import System
 from services.showcases.story_poses import pour_on_both_arms
 from services.showcases.story_setup import (
     StoryFailed,
+    fresh_store,
     perception_process,
     scenario_file,
     skill_demos,
@@ -128,8 +129,9 @@ def run(
     Parameters
     ----------
     out_dir : str or Path
-        Receives the learner's store, the processes' log, the perception
-        scenario and ``refined_skill.png``.
+        Receives the learner's store (a fresh one each run), the processes'
+        log (appended to), the perception scenario, the recording and
+        ``refined_skill.png``.
     listen : str, optional
         Router endpoint; default a free port on 127.0.0.1.
     out : file
@@ -142,10 +144,11 @@ def run(
     listen = listen or f"tcp/127.0.0.1:{free_port()}"
     scale = f"{time_scale:g}"
     recording = folder / "session.mcap"
+    store = folder / "skills.sqlite3"
     services = {
         # The recorder starts first and stops last, so it sees every message.
         "recorder": [str(recording)],
-        "learner": ["--store", str(folder / "skills.sqlite3")],
+        "learner": ["--store", str(store)],
         "robot_driver.sawyer": ["--robot", "sawyer", "--time-scale", scale],
         "robot_driver.jaco": ["--robot", "jaco", "--time-scale", scale],
         "reproduction": [],
@@ -156,6 +159,11 @@ def run(
         out.write(f"[{time.monotonic() - started:5.1f} s] {text}\n")
         out.flush()
 
+    try:
+        fresh_store(store)
+    except StoryFailed as exc:
+        say(f"FAILED: {exc}")
+        return 1
     with (folder / "processes.log").open("ab") as log:
         system = System(
             listen=listen,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -15,6 +16,8 @@ import numpy as np
 import numpy.typing as npt
 
 import tlgc
+from services.learner import store_file
+from services.learner.records import StoreLocked
 from sim_robot import workspace
 
 FloatArray = npt.NDArray[np.float64]
@@ -31,6 +34,30 @@ OBSTACLE_RATIO: Final = 0.5  # obstacle radius, relative to the section it is in
 
 class StoryFailed(Exception):
     """A step did not do what it should; the message says which and why."""
+
+
+def fresh_store(path: Path) -> None:
+    """Delete the learner's store that an earlier story left at ``path``.
+
+    Each story learns its skills afresh (revision 1 on every run), as it writes
+    its recording and figures afresh; a store in use (another story running on
+    the same folder) is refused, and left as it is.
+
+    Raises
+    ------
+    StoryFailed
+        If a running process holds the store's lock; the message gives its pid.
+    """
+    try:
+        lock = store_file.acquire_lock(path)
+    except StoreLocked as exc:
+        folder = path.parent
+        raise StoryFailed(f"{exc}: is another story running in {folder}?") from None
+    try:
+        for suffix in ("", "-wal", "-shm"):
+            path.with_name(path.name + suffix).unlink(missing_ok=True)
+    finally:
+        os.close(lock)
 
 
 def skill_demos() -> tuple[list[FloatArray], tuple[int, int], str]:

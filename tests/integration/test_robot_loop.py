@@ -455,9 +455,13 @@ def test_the_story_runs_end_to_end(
         # A user's fresh machine: the story learns synthetic reaches instead.
         monkeypatch.setattr(tlgc.data, "paper_data_dir", lambda: None)
     printed = io.StringIO()
+    # An earlier run's store (here not even a database) does not carry over.
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "skills.sqlite3").write_bytes(b"an earlier run's")
     code = story.run(tmp_path / "out", listen=cluster.endpoint, out=printed)
     text = printed.getvalue()
     assert code == 0, text
+    assert "): revision 1, " in text  # step 2: the skill learnt afresh
     steps = [line.split("] ")[1][:2] for line in text.splitlines() if "] " in line]
     numbered = list(dict.fromkeys(s for s in steps if s[0].isdigit()))
     assert numbered == ["1.", "2.", "3.", "3b", *(f"{i}." for i in range(4, 10))]
