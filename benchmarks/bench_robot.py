@@ -186,6 +186,19 @@ def realtime_rows(
     return rows
 
 
+def planning_case(
+    planner: Planner,
+    model_of: Callable[[str], tlgc.GeneralizedCylinder],
+    name: str,
+) -> tuple[tlgc.GeneralizedCylinder, np.ndarray, ReproduceRequest]:
+    """The skill on robot ``name``, the arm at a start half-way out, its request."""
+    model = model_of(name)
+    start = half_way(model, 1)[0]
+    robot = planner.robot(name)
+    q = sim_robot.solve_ik(robot, start, np.array(workspace.READY[name]))
+    return model, q, start_request(model, name, start)
+
+
 def planning_rows(
     planner: Planner,
     model_of: Callable[[str], tlgc.GeneralizedCylinder],
@@ -195,10 +208,7 @@ def planning_rows(
     rows = []
     for name in ROBOTS:
         robot = planner.robot(name)
-        model = model_of(name)
-        start = half_way(model, 1)[0]
-        q = sim_robot.solve_ik(robot, start, np.array(workspace.READY[name]))
-        req = start_request(model, name, start)
+        model, q, req = planning_case(planner, model_of, name)
         planner.plan(model, req, q)  # warm-up
         parts = []
         for _ in range(repeats):
@@ -240,18 +250,13 @@ def landmark_rows(
     """
     rows = []
     for name in ROBOTS:
-        robot = planner.robot(name)
-        model = model_of(name)
-        start = half_way(model, 1)[0]
-        q = sim_robot.solve_ik(robot, start, np.array(workspace.READY[name]))
+        model, q, req = planning_case(planner, model_of, name)
         a, b = model.directrix[0], model.directrix[-1]
         scene = Scene(
             landmarks={"object": a, "box": b + np.array([0.0, 0.05, 0.0])},
             reference={"object": a, "box": b},
         )
-        req = start_request(model, name, start).model_copy(
-            update={"generalize": Generalization()}
-        )
+        req = req.model_copy(update={"generalize": Generalization()})
         planner.plan(model, req, q, scene=scene)  # warm-up
         times: dict[str, list[tuple[float, float]]] = {"new": [], "same": []}
         for _ in range(repeats):
