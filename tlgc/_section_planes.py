@@ -18,6 +18,7 @@ import numpy.typing as npt
 from tlgc.cylinder import GeneralizedCylinder
 
 __all__ = [
+    "PLANE_SLACK",
     "SLACK",
     "Planes",
     "along",
@@ -26,6 +27,7 @@ __all__ = [
     "lookup",
     "pair_reach",
     "plane_distances",
+    "plane_tolerance",
     "planes",
     "position",
 ]
@@ -35,6 +37,9 @@ IntArray = npt.NDArray[np.intp]
 
 #: Relative slack of the boundary (as :func:`tlgc.contains`).
 SLACK = 1e-9
+#: Distance within which a point lies on a plane, relative to the size of the
+#: model's coordinates (as :func:`tlgc.contains`).
+PLANE_SLACK = 1e-12
 # Buckets of the lookup table per section (position), and the fewest keys
 # worth it.
 _BUCKETS = 8
@@ -106,6 +111,16 @@ def planes(model: GeneralizedCylinder) -> Planes:
     )
     model._cache["planes"] = out
     return out
+
+
+def plane_tolerance(model: GeneralizedCylinder) -> float:
+    """Return the distance within which a point lies on a plane, [m] (cached)."""
+    cached = model._cache.get("plane_tolerance")
+    if isinstance(cached, float):
+        return cached
+    tol = PLANE_SLACK * max(float(np.abs(model.directrix).max()), 1.0)
+    model._cache["plane_tolerance"] = tol
+    return tol
 
 
 def lookup(

@@ -114,7 +114,7 @@ def join_inside(
     rows come back unchanged (the paper's reproduction, bit for bit).
     """
     whole = np.zeros(len(paths), dtype=bool) if leaving is None else leaving
-    paths, moved, v = _join(model, paths, starts)
+    paths, moved, v, sigma = _join(model, paths, starts)
     rows = np.flatnonzero(whole)
     if len(rows):
         keep_inside(model, paths, rows=rows)
@@ -122,12 +122,13 @@ def join_inside(
     if part.any():
         # Samples 1 .. reach - 1 (the start does not move) took P at v[:, 2:],
         # between the path's samples j and j + 1: that pair's planes.
-        # A sample past its own row's fade (sigma_i = 0, so v_i = u_i) is the
-        # path's own: -1, nothing to ask.
+        # A sample past its own row's fade (sigma_i = 0) is the path's own: -1,
+        # nothing to ask. (v_i = u_i does not tell: a start on the first plane,
+        # z = 0, off the path's first point is joined sideways, sigma_i r.)
         rows, v = moved[part], v[part, 2:]
         u = model.arc_length[: paths.shape[1]]
         pairs = np.searchsorted(u, v, side="right") - 1
-        pairs[v == u[1 : v.shape[1] + 1]] = -1
+        pairs[sigma[part, 1:] == 0.0] = -1
         keep_inside(model, paths, v.shape[1] + 1, pairs, rows)
     return paths
 
@@ -150,17 +151,18 @@ def join_start(
 
 def _join(
     model: GeneralizedCylinder, paths: FloatArray, starts: FloatArray
-) -> tuple[FloatArray, npt.NDArray[np.intp], FloatArray]:
-    """:func:`join_start` in place; the rows it moved, and ``v`` (m, 1 + reach).
+) -> tuple[FloatArray, npt.NDArray[np.intp], FloatArray, FloatArray]:
+    """:func:`join_start` in place; the rows it moved, ``v`` and ``sigma``.
 
-    ``v``: the arc lengths ``z, u_i + sigma_i z`` at which it took ``P`` for the
-    start and each of the first ``reach`` samples it changed.
+    ``v`` (m, 1 + reach): the arc lengths ``z, u_i + sigma_i z`` at which it
+    took ``P`` for the start and each of the first ``reach`` samples it
+    changed; ``sigma`` (m, reach) the fade of those samples.
     """
     offset = starts - paths[:, 0]
     size = np.linalg.norm(offset, axis=1)
     moved = np.flatnonzero(size > _tolerance(model))
     if len(moved) == 0:
-        return paths, moved, np.zeros((0, 1))
+        return paths, moved, np.zeros((0, 1)), np.zeros((0, 0))
     u = model.arc_length[: paths.shape[1]]
     t0 = model.frames[0, :, 0]
     length = FADE * size[moved]
@@ -174,7 +176,7 @@ def _join(
     rest = starts[moved] - along[:, 0]
     paths[moved, :reach] = along[:, 1:] + sigma[..., None] * rest[:, None]
     paths[moved, 0] = starts[moved]
-    return paths, moved, v
+    return paths, moved, v, sigma
 
 
 def _along(

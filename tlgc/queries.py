@@ -25,6 +25,7 @@ from scipy.spatial import cKDTree
 
 from tlgc import _checks
 from tlgc._inputs import RNGLike, as_generator, as_point_batch
+from tlgc._section_planes import PLANE_SLACK, SLACK
 from tlgc.cross_sections import boundary_points
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
@@ -33,15 +34,10 @@ from tlgc.quaternions import as_quaternions
 
 FloatArray = npt.NDArray[np.float64]
 
-# Relative slack on the boundary distance, for points computed on the boundary.
-_BOUNDARY_SLACK = 1e-9
 # contains_near: sections moved per step of its walk, and pairs tried around it.
 _JUMP = 256
 _WALKS = 16
 _NEAR = 8
-# Distance to a section plane [m, relative to the model's scale] within which a
-# point counts as on it, for points computed on the plane.
-_PLANE_SLACK = 1e-12
 # Points judged exactly at once: each point near the directrix lies in the
 # reach of hundreds of section pairs, whose candidates are gathered together.
 _BLOCK = 4096
@@ -185,7 +181,7 @@ def _contains_exact(
     rho_max = model.sections.max_radius()
     steps = np.linalg.norm(np.diff(c, axis=0), axis=1)
     reach = np.maximum(rho_max[:-1], rho_max[1:]) + steps
-    reach *= 1.0 + _BOUNDARY_SLACK
+    reach *= 1.0 + SLACK
     found = cKDTree(pts).query_ball_point(c[:-1], r=reach)
     counts = np.array([len(hits) for hits in found], dtype=np.intp)
     inside = _in_leads(model, pts)
@@ -193,7 +189,7 @@ def _contains_exact(
         return inside
     i = np.repeat(np.arange(len(found)), counts)
     owner = np.concatenate([np.asarray(hits, dtype=np.intp) for hits in found])
-    tol = _PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
+    tol = PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
     inside[owner[_pairs_hold(model, pts[owner], i, tol)]] = True
     return inside
 
@@ -223,7 +219,7 @@ def _pairs_hold(
     # Both planes' radii toward the point in one call (one ray solve for splines).
     ends = model.sections.radius_toward(np.stack((i, i + 1)), lx, ly)
     rho = (1.0 - s) * ends[0] + s * ends[1]
-    hold[between] = np.hypot(lx, ly) <= rho * (1.0 + _BOUNDARY_SLACK)
+    hold[between] = np.hypot(lx, ly) <= rho * (1.0 + SLACK)
     return hold
 
 
@@ -255,7 +251,7 @@ def contains_near(
     index = j
     w = _NEAR
     inside = _in_leads(model, points)
-    tol = _PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
+    tol = PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
     todo = np.flatnonzero(~inside)
     # The walk's own pair first: it holds most points, the others few.
     for shift in sorted(range(-w, w + 1), key=abs):
@@ -273,18 +269,18 @@ def _in_leads(model: GeneralizedCylinder, pts: FloatArray) -> npt.NDArray[np.boo
     """Whether each point (n, 3) lies in the lead-in or the lead-out prism."""
     inside = np.zeros(len(pts), dtype=bool)
     last = model.sections.n_sections - 1
-    tol = _PLANE_SLACK * max(float(np.abs(model.directrix).max()), 1.0)
+    tol = PLANE_SLACK * max(float(np.abs(model.directrix).max()), 1.0)
     for index, depth, sign in ((0, model.lead[0], -1.0), (last, model.lead[1], 1.0)):
         if depth <= 0.0:
             continue
         local = (pts - model.directrix[index]) @ model.frames[index]
         along = sign * local[:, 0]
-        band = (along >= -tol) & (along <= depth * (1.0 + _BOUNDARY_SLACK) + tol)
+        band = (along >= -tol) & (along <= depth * (1.0 + SLACK) + tol)
         if not band.any():
             continue
         x, y = local[band, 1], local[band, 2]
         rho = model.sections.radius_toward(np.full(len(x), index, dtype=np.intp), x, y)
-        hit = np.hypot(x, y) <= rho * (1.0 + _BOUNDARY_SLACK)
+        hit = np.hypot(x, y) <= rho * (1.0 + SLACK)
         inside[np.flatnonzero(band)[hit]] = True
     return inside
 

@@ -75,3 +75,44 @@ def test_identical_demonstrations_have_nothing_to_blend() -> None:
     got = factors(model)
     assert not got.pull.any()
     assert (got.squeeze == 1.0).all()
+
+
+def lines_model() -> tlgc.GeneralizedCylinder:
+    """Parallel lines that all start on the first plane: no lead-in at all."""
+    demos = tlgc.data.synthetic_demos(
+        "lines", n_demos=6, n_points=135, rng=np.random.default_rng(1), spread=0.2
+    )
+    model = tlgc.encode(demos, cross_section="circle")
+    assert model.lead[0] == 0.0
+    return model
+
+
+def test_a_point_on_the_first_plane_has_its_ratio_there_without_a_lead_in() -> None:
+    model = lines_model()
+    c, frame = model.directrix[0], model.frames[0]
+    rho = float(model.sections.radius_at(np.zeros(1, dtype=np.intp), np.zeros(1))[0])
+    # Half-way out on the plane, then behind it or past it by round-off (a
+    # blend of points on the plane lands on either side).
+    for depth in (-1e-15, 0.0, 1e-15):
+        point = c + 0.5 * rho * frame[:, 1] + depth * frame[:, 0]
+        assert tlgc.contains(model, point)
+        r = _section_ratio.ratios(model, point[None], np.zeros(1, dtype=np.intp))
+        assert r[0] == pytest.approx(0.5)
+    # Beyond round-off behind the plane, it is outside.
+    behind = c + 0.5 * rho * frame[:, 1] - 1e-6 * frame[:, 0]
+    assert not tlgc.contains(model, behind)
+    assert _section_ratio.ratios(model, behind[None], np.zeros(1, dtype=np.intp)) > 1
+
+
+def test_blends_of_starts_on_a_convex_first_section_are_not_pulled() -> None:
+    model = lines_model()
+    got = factors(model)
+    # Circles hold every blend of points inside them: nothing to draw in at
+    # the start (round-off once asked for a pull of 2221 there).
+    assert (got.pull[:10] == 0.0).all()
+    assert (got.squeeze[:10] == 1.0).all()
+    w = np.random.default_rng(0).dirichlet(np.full(model.n_demos, 0.5), size=20)
+    starts = w @ model.trimmed_demos[:, 0]
+    paths, _, mixed = tlgc.correspondence.demo_paths(model, starts)
+    assert not mixed.any()
+    np.testing.assert_allclose(paths[:, 0], starts, rtol=0, atol=1e-12)

@@ -283,3 +283,30 @@ def test_held_is_its_pairs_one_by_one(section: str) -> None:
     # Both passes and the lead's are taken.
     first = _pair(model, p, x, j) <= 1.0
     assert (expected & ~first).sum() > 10
+
+
+def test_a_sideways_join_from_the_first_plane_is_held_inside() -> None:
+    # Starts on the first plane near its boundary, joined onto the directrix:
+    # the join runs sideways (no depth), through a section that narrows.
+    demos = tlgc.data.synthetic_demos(
+        "reach", n_demos=5, n_points=200, rng=np.random.default_rng(1)
+    )
+    model = tlgc.encode(demos, cross_section="circle")
+    theta = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
+    rho = model.sections.radius_at(np.zeros(len(theta), dtype=np.intp), theta)
+    frame = model.frames[0]
+    starts = (
+        model.directrix[0]
+        + (0.99 * rho * np.cos(theta))[:, None] * frame[:, 1]
+        + (0.99 * rho * np.sin(theta))[:, None] * frame[:, 2]
+    )
+    paths = np.repeat(model.directrix[None], len(theta), axis=0)
+    joined = tlgc.approach.join_inside(model, paths.copy(), starts)
+    np.testing.assert_array_equal(joined[:, 0], starts)
+    assert tlgc.contains(model, joined.reshape(-1, 3)).all()
+    # The check drew in only the rows the join took out (6 of these 32).
+    plain = tlgc.approach.join_start(model, paths, starts)
+    inside = tlgc.contains(model, plain.reshape(-1, 3)).reshape(plain.shape[:2])
+    leaving = ~inside.all(axis=1)
+    assert leaving.any()
+    np.testing.assert_array_equal(joined[~leaving], plain[~leaving])
