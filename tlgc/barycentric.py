@@ -151,32 +151,46 @@ def _triangulate(local: FloatArray, scale: float) -> StartHull:
         except QhullError:
             pass
         else:
-            return StartHull(
-                local,
-                "tetrahedra",
-                np.asarray(cells.simplices, dtype=np.intp),
-                cells.transform[:, :3],
-                cells.transform[:, 3],
-                np.zeros(2),
-                edges,
-                _depth_facets(local, np.asarray(cells.convex_hull)),
-                scale,
-            )
+            ok = _proper(cells)
+            if ok.any():
+                return StartHull(
+                    local,
+                    "tetrahedra",
+                    np.asarray(cells.simplices[ok], dtype=np.intp),
+                    cells.transform[ok, :3],
+                    cells.transform[ok, 3],
+                    np.zeros(2),
+                    edges,
+                    _depth_facets(local, np.asarray(cells.convex_hull)),
+                    scale,
+                )
     try:
         cells = Delaunay(q)
     except QhullError:
         return _segment(local, scale)
+    ok = _proper(cells)
+    if not ok.any():
+        return _segment(local, scale)
     return StartHull(
         local,
         "triangles",
-        np.asarray(cells.simplices, dtype=np.intp),
-        cells.transform[:, :2],
-        cells.transform[:, 2],
+        np.asarray(cells.simplices[ok], dtype=np.intp),
+        cells.transform[ok, :2],
+        cells.transform[ok, 2],
         np.zeros(2),
         edges,
         none,
         scale,
     )
+
+
+def _proper(cells: Delaunay) -> npt.NDArray[np.bool_]:
+    """Return which cells (m,) are not flat (a flat one's transform is not-a-number).
+
+    Near-coplanar starts can leave flat cells in the triangulation; the others
+    still cover the hull (the flat ones have no volume), so they are dropped.
+    """
+    return np.asarray(np.isfinite(cells.transform).all(axis=(1, 2)))
 
 
 def _segment(local: FloatArray, scale: float) -> StartHull:

@@ -136,7 +136,9 @@ def joined_paths(
 
     Starts are reproduced :data:`_BLOCK_POINTS` path samples at a time (the
     containment's temporaries are several copies of the paths: 5000 paths of
-    3000 samples once took 3.5 GB); each path is the same as alone.
+    3000 samples once took 3.5 GB); each path is the same as alone, to
+    round-off (the blend's matrix product may add in another order for
+    another number of rows: a last bit).
     """
     rows = max(1, _BLOCK_POINTS // model.n_points)
     if len(starts) > rows:

@@ -198,3 +198,31 @@ def test_rays_leave_the_first_section_on_its_boundary(
             # Refined onto the section itself, from inside.
             assert (gap <= 0.0).all()
             assert gap.min() >= -1e-9 * radius.max()
+
+
+def test_flat_cells_of_near_coplanar_starts_give_no_nan() -> None:
+    # Seven demonstrations' first points (a refinement added one next to the
+    # first): qhull's triangulation of them held flat cells, whose transform
+    # is not-a-number and whose weights were picked for every start.
+    local = np.array(
+        [
+            [0.0029255292995186703, -0.03275184527938202, -0.00747698049754849],
+            [-0.0016348585471711006, -0.005700931006492379, 0.003217785537580924],
+            [-0.0002966927021100638, 0.027452656305648547, 0.003942794003695002],
+            [0.0011920803987310992, 0.02810901176386414, 0.0013433605995970459],
+            [-0.008585913684947355, -0.011658786714411087, 0.015082475432583254],
+            [0.003661145522314582, 0.025798686990193137, -0.003287230940909421],
+            [0.002738709713664443, -0.031248792059420296, -0.012822204134998344],
+        ]
+    )
+    hull = tlgc.barycentric._triangulate(local, 0.057)
+    assert hull.kind == "tetrahedra"
+    assert np.isfinite(hull.transforms).all()
+    blend = np.random.default_rng(0).dirichlet(np.ones(7), size=200)
+    starts = blend @ local
+    w = tlgc.barycentric._coordinates(hull, starts[:, 0], starts[:, 1:])
+    assert np.isfinite(w).all()
+    assert (w >= 0.0).all()
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-12)
+    # Linear precision: the weights give the start back.
+    np.testing.assert_allclose(w @ local, starts, atol=1e-12)
