@@ -45,7 +45,9 @@ shrink less than a sample asked; checks of the smoothed factors squeeze the
 samples that still fail (a few times: a squeeze that holds a sample need not
 hold its neighbour at a value between theirs, the ratio need not grow with the
 offset). The margin covers the weights between the probe weights and the
-samples between the strides; the tests check other weights with
+samples between the strides, except where the cylinder folds: every squeezed
+sample is checked after the fit, and squeezed further where a probe point
+leaves (:func:`_folds_checked`). The tests check other weights with
 :func:`tlgc.contains`. Where a demonstration itself lies outside the cylinder,
 the blends next to it may stay outside.
 """
@@ -193,6 +195,7 @@ def factors(model: GeneralizedCylinder) -> Factors:
         rows = np.unique(np.append(np.arange(0, k, STRIDE), k - 1))
         fit = _Fit(model, probes, rows, n_coarse)
         pull, squeeze = _fitted(fit, fit.pulls(), k)
+        squeeze = _folds_checked(model, probes, n_coarse, pull, squeeze)
     for arr in (pull, squeeze):
         arr.setflags(write=False)
     out = Factors(pull, squeeze)
@@ -222,6 +225,42 @@ def _fitted(fit: _Fit, asked: FloatArray, k: int) -> tuple[FloatArray, FloatArra
         if len(bad) == 0 and (s == smooth).all():
             break
     return pull, squeeze
+
+
+def _folds_checked(
+    model: GeneralizedCylinder,
+    probes: FloatArray,
+    n_coarse: int,
+    pull: FloatArray,
+    squeeze: FloatArray,
+) -> FloatArray:
+    """``squeeze`` (k,) with every squeezed sample checked, not only the fitted ones.
+
+    Where a squeeze is needed the cylinder folds (module notes), and there it
+    can change faster than the margin covers between the fitted samples (a
+    helix of three demonstrations 20 cm apart left by 0.8 % two samples after
+    the last fitted one). So every sample of ``squeeze < 1`` is checked: where a
+    probe point or demonstration lies outside (ratio above 1), the sample is
+    squeezed further (:meth:`_Fit.squeeze`) and the squeeze smoothed again as
+    the fit's (:func:`tlgc.fit.upper_envelope` of ``1 - s``: never less
+    shrink), which can squeeze a neighbour, checked in turn. Where none lies
+    outside, ``squeeze`` is returned as it is.
+    """
+    width = smoothing_half_width(len(squeeze))
+    for _ in range(_CHECKS):
+        cols = np.flatnonzero(squeeze < 1.0)
+        if len(cols) == 0:
+            break
+        fit = _Fit(model, probes, cols, n_coarse)
+        p, s = pull[cols], squeeze[cols]
+        r = fit.ratios(fit.scale(p, s), np.arange(len(cols)))
+        bad = np.flatnonzero((r > 1.0).any(axis=0))
+        if len(bad) == 0:
+            break
+        short = 1.0 - squeeze
+        short[cols[bad]] = 1.0 - fit.squeeze(p, s, bad)[bad]
+        squeeze = 1.0 - np.minimum(upper_envelope(short, width), 1.0)
+    return squeeze
 
 
 def demo_pairs(model: GeneralizedCylinder) -> IntArray:

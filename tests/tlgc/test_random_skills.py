@@ -1,0 +1,71 @@
+"""Random synthetic skills: every reproduction finite, at its start, and inside.
+
+Seeded draws of the synthetic kinds (parallel lines among them, the paper's
+Fig. 11 case), 2 to 6 demonstrations of 40 to 400 samples, every cross-section,
+spreads from 5 mm to 20 cm, equal or varied lengths; starts in the demos' start
+hull and uniform over the first section; every strategy and both
+correspondences. The first draws found a start pulled onto the directrix and
+its sideways join left unchecked (seeds 7 and 10).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tlgc
+
+STRATEGIES = {
+    "fixed": {},
+    "convergent": {},
+    "divergent": {},
+    "adaptive": {"eta_f": 0.5, "gamma": 3.0},
+}
+
+
+def random_skill(seed: int) -> tlgc.GeneralizedCylinder:
+    rng = np.random.default_rng(seed)
+    kind = str(rng.choice(["reach", "arc", "helix", "lines"]))
+    n_demos, n_points = int(rng.integers(2, 7)), int(rng.integers(40, 400))
+    section = str(rng.choice(["circle", "ellipse", "spline"]))
+    spread = float(rng.choice([0.005, 0.05, 0.2]))
+    demos = tlgc.data.synthetic_demos(
+        kind,  # type: ignore[arg-type]
+        n_demos=n_demos,
+        n_points=n_points,
+        rng=rng,
+        spread=spread,
+        vary_length=bool(rng.integers(2)),
+    )
+    return tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("seed", range(100))
+def test_every_reproduction_is_finite_starts_at_its_start_and_stays_inside(
+    seed: int,
+) -> None:
+    model = random_skill(seed)
+    rng = np.random.default_rng(1000 + seed)
+    firsts = model.trimmed_demos[:, 0]
+    hull = rng.dirichlet(np.full(model.n_demos, 0.5), size=12) @ firsts
+    section = tlgc.sample_starts(model, 12, rng)
+    for starts in (hull, section):
+        for strategy, options in STRATEGIES.items():
+            for correspondence in tlgc.CORRESPONDENCES:
+                paths = np.asarray(
+                    tlgc.reproduce(
+                        model,
+                        starts,
+                        strategy=strategy,  # type: ignore[arg-type]
+                        correspondence=correspondence,
+                        outside="clamp",
+                        **options,  # type: ignore[arg-type]
+                    )
+                )
+                what = f"{strategy}, {correspondence}"
+                assert np.isfinite(paths).all(), what
+                # Clamped starts move onto the section; these are inside it.
+                gap = np.linalg.norm(paths[:, 0] - starts, axis=1)
+                inside_start = tlgc.contains(model, starts)
+                assert (gap[inside_start] <= 1e-9).all(), what
+                assert tlgc.contains(model, paths[:, 1:].reshape(-1, 3)).all(), what
