@@ -40,7 +40,9 @@ from the demonstrations' blend ``D_i``: Method I runs along the rays
 ``x_i(eta) = o_i + eta rho_i(theta_i) u_i``, with ``o_i = c_i + a_i t_i`` (the
 blend's own depth ``a_i`` off plane ``i``) and ``theta_i``, ``u_i`` the angle and
 unit direction of its offset in the plane, so that ``eta_i = |offset| / rho_i``
-gives ``D_i`` back wherever no obstacle is hit; Method II deforms the
+gives ``D_i`` back wherever no obstacle is hit (off plane ``i``, a ratio up to 1
+on that ray need not be inside the cylinder: the path is then drawn in where it
+would leave, :func:`tlgc.containment.keep_inside`); Method II deforms the
 demonstrations with the cylinder (``with_demos=True``) and blends them again.
 Either way the path then joins its start (:mod:`tlgc.approach`).
 
@@ -58,6 +60,7 @@ import numpy.typing as npt
 
 from tlgc import frames
 from tlgc.approach import check_depths, join_start
+from tlgc.containment import keep_inside
 from tlgc.correspondence import Correspondence, joined_paths
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import NoFeasibleReproduction
@@ -302,6 +305,10 @@ def avoid(
             lo, hi = _blocked(rays[row].T, rel, far)
             new = _avoid_one(model.arc_length, eta[row], lo, hi)
             out[k] = origins[row] + new[:, None] * rays[row]
+        if correspondence == "demos":
+            # Off its section's plane a ratio up to 1 along the ray need not be
+            # inside (the planes tilt): drawn in where the new ratios leave.
+            keep_inside(model, out, rows=hit)
     out = join_start(model, out, starts)
     check_clear(out, spheres, clearance)
     return out

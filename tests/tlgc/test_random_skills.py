@@ -69,3 +69,51 @@ def test_every_reproduction_is_finite_starts_at_its_start_and_stays_inside(
                 inside_start = tlgc.contains(model, starts)
                 assert (gap[inside_start] <= 1e-9).all(), what
                 assert tlgc.contains(model, paths[:, 1:].reshape(-1, 3)).all(), what
+
+
+def obstacle_skill(seed: int) -> tlgc.GeneralizedCylinder:
+    rng = np.random.default_rng(seed)
+    kind = str(rng.choice(["reach", "arc", "helix", "lines"]))
+    n_demos, n_points = int(rng.integers(3, 7)), int(rng.integers(60, 300))
+    section = str(rng.choice(["circle", "ellipse", "spline"]))
+    spread = float(rng.choice([0.02, 0.05, 0.1]))
+    demos = tlgc.data.synthetic_demos(
+        kind,  # type: ignore[arg-type]
+        n_demos=n_demos,
+        n_points=n_points,
+        rng=rng,
+        spread=spread,
+    )
+    return tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("seed", range(70))
+def test_paths_around_an_obstacle_stay_inside_and_clear(seed: int) -> None:
+    # Seed 62: Method I's new ratios along a blend's rays, off the section
+    # planes, left the cylinder at the end of an arc.
+    model = obstacle_skill(seed)
+    rng = np.random.default_rng(2000 + seed)
+    starts = rng.dirichlet(np.ones(model.n_demos), size=8) @ model.trimmed_demos[:, 0]
+    mid = model.n_points // 2
+    radius = 0.3 * float(model.sections.radius_at(np.array([mid]), np.zeros(1))[0])
+    ball = tlgc.Sphere(
+        model.directrix[mid] + np.array([0.0, 0.0, 0.3 * radius]), radius
+    )
+    for correspondence in tlgc.CORRESPONDENCES:
+        try:
+            paths = np.asarray(
+                tlgc.reproduce(
+                    model,
+                    starts,
+                    obstacles=[ball],
+                    avoidance="ratio",
+                    correspondence=correspondence,
+                )
+            )
+        except tlgc.NoFeasibleReproduction:
+            continue  # refused, with its reason: never a path through it
+        assert np.isfinite(paths).all()
+        np.testing.assert_allclose(paths[:, 0], starts, rtol=0, atol=1e-9)
+        assert tlgc.contains(model, paths.reshape(-1, 3)).all(), correspondence
+        gap = np.linalg.norm(paths - ball.center, axis=-1) - ball.radius
+        assert gap.min() >= -1e-9 * ball.radius, correspondence
