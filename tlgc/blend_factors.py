@@ -48,8 +48,13 @@ offset). The margin covers the weights between the probe weights and the
 samples between the strides, except where the cylinder folds: every squeezed
 sample is checked after the fit, and squeezed further where a probe point
 leaves (:func:`_folds_checked`). The tests check other weights with
-:func:`tlgc.contains`. Where a demonstration itself lies outside the cylinder,
-the blends next to it may stay outside.
+:func:`tlgc.contains`.
+
+The cylinder is fitted to the demonstrations' crossings of the section planes,
+not to their samples, so a demonstration's own sample can lie outside (where
+it bends sharply between two planes, or the sections fold): every such sample
+joins the fitted ones (:func:`_demo_samples_outside`), whose squeeze draws it,
+and the blends next to it, in.
 """
 
 from __future__ import annotations
@@ -192,8 +197,9 @@ def factors(model: GeneralizedCylinder) -> Factors:
     pull, squeeze = np.zeros(k), np.ones(k)
     probes, n_coarse = probe_weights(n)
     if len(probes):
-        rows = np.unique(np.append(np.arange(0, k, STRIDE), k - 1))
-        fit = _Fit(model, probes, rows, n_coarse)
+        outside = _demo_samples_outside(model)
+        rows = np.union1d(np.append(np.arange(0, k, STRIDE), k - 1), outside)
+        fit = _Fit(model, probes, rows, n_coarse, np.isin(rows, outside))
         pull, squeeze = _fitted(fit, fit.pulls(), k)
         squeeze = _folds_checked(model, probes, n_coarse, pull, squeeze)
     for arr in (pull, squeeze):
@@ -225,6 +231,26 @@ def _fitted(fit: _Fit, asked: FloatArray, k: int) -> tuple[FloatArray, FloatArra
         if len(bad) == 0 and (s == smooth).all():
             break
     return pull, squeeze
+
+
+def _demo_samples_outside(model: GeneralizedCylinder) -> IntArray:
+    """Return the samples (m,) where a demonstration's own sample lies outside.
+
+    The cylinder is fitted to the demonstrations' crossings of the section
+    planes, not to their samples: where a demonstration bends sharply between
+    two planes, or the sections fold, some of its samples lie outside. These
+    samples join the fitted ones, which squeeze them in. Most samples are held
+    by the pair the walk found for them (:func:`demo_pairs`), which is cheap.
+    """
+    demos = model.trimmed_demos
+    n, k = demos.shape[:2]
+    pts = demos.reshape(-1, 3)
+    hint = demo_pairs(model).ravel()
+    out = ~_section_ratio.held(model, pts, hint)
+    ask = np.flatnonzero(out)
+    if len(ask):
+        out[ask] = _section_ratio.ratios(model, pts[ask], hint[ask]) > 1.0
+    return np.flatnonzero(out.reshape(n, k).any(axis=0))
 
 
 def _folds_checked(
@@ -295,6 +321,7 @@ class _Fit:
         probes: FloatArray,
         rows: IntArray,
         n_coarse: int,
+        demos_outside: npt.NDArray[np.bool_] | None = None,
     ) -> None:
         demos = model.trimmed_demos
         weights = np.concatenate((probes, np.eye(demos.shape[0])))
@@ -309,6 +336,9 @@ class _Fit:
         self.hint = np.rint(weights @ demo_pairs(model)[:, rows]).astype(np.intp)
         self.rows = rows
         self.tops = np.full(len(rows), np.nan)
+        self.demos_outside = (
+            np.zeros(len(rows), dtype=bool) if demos_outside is None else demos_outside
+        )
 
     def ratios(self, scale: FloatArray, cols: IntArray) -> FloatArray:
         """Ratios (t, c) of the first t weights at ``scale`` (t, c) in rows ``cols``."""
@@ -393,10 +423,13 @@ class _Fit:
         """Rows (r,) where a probe point or demonstration is not within its bound.
 
         The bound is ``1 - MARGIN / 2``, and 1 for the demonstrations of an
-        unsqueezed row (they are inside by the cylinder's construction).
+        unsqueezed row. A row neither pulled nor squeezed fails where one of its
+        demonstrations lies outside: the cylinder is fitted to their crossings
+        of the section planes, not to their samples.
         """
-        out = np.zeros(len(p), dtype=bool)
+        out = self.demos_outside.copy()
         cols = np.flatnonzero((p > 0.0) | (s < 1.0))
+        out[cols] = False
         if len(cols):
             r = self.ratios(self.scale(p[cols], s[cols]), cols)
             bound = np.full(r.shape, 1.0 - MARGIN / 2)

@@ -117,3 +117,46 @@ def test_paths_around_an_obstacle_stay_inside_and_clear(seed: int) -> None:
         assert tlgc.contains(model, paths.reshape(-1, 3)).all(), correspondence
         gap = np.linalg.norm(paths - ball.center, axis=-1) - ball.radius
         assert gap.min() >= -1e-9 * ball.radius, correspondence
+
+
+def random_demos(seed: int) -> list[np.ndarray]:
+    """The demonstrations of a random skill, its cross-section left to the caller."""
+    rng = np.random.default_rng(seed)
+    kind = str(rng.choice(["reach", "arc", "helix", "lines"]))
+    n_demos, n_points = int(rng.integers(2, 7)), int(rng.integers(40, 400))
+    spread = float(rng.choice([0.005, 0.05, 0.2]))
+    return tlgc.data.synthetic_demos(
+        kind,  # type: ignore[arg-type]
+        n_demos=n_demos,
+        n_points=n_points,
+        rng=rng,
+        spread=spread,
+        vary_length=bool(rng.integers(2)),
+    )
+
+
+@pytest.mark.parametrize(
+    ("seed", "section"),
+    [
+        (95, "circle"),
+        (102, "ellipse"),
+        (102, "spline"),
+        (164, "ellipse"),
+        (178, "ellipse"),
+    ],
+)
+def test_blends_stay_inside_where_the_demonstrations_do_not(
+    seed: int, section: str
+) -> None:
+    # The sections are fitted to where the demos cross their planes: on these
+    # (wide arcs, coarse or thin helices) some of the demos' own samples lie
+    # outside. The blends next to them stayed outside too (seeds 102 to 178).
+    model = tlgc.encode(random_demos(seed), cross_section=section)  # type: ignore[arg-type]
+    own = tlgc.contains(model, model.trimmed_demos.reshape(-1, 3))
+    assert not own.all()
+    rng = np.random.default_rng(seed + 1)
+    starts = rng.dirichlet(np.full(model.n_demos, 0.5), size=30)
+    starts = starts @ model.trimmed_demos[:, 0]
+    for strategy in ("fixed", "convergent", "divergent"):
+        paths = np.asarray(tlgc.reproduce(model, starts, strategy=strategy))  # type: ignore[arg-type]
+        assert tlgc.contains(model, paths[:, 1:].reshape(-1, 3)).all(), strategy
