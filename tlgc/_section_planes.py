@@ -27,9 +27,9 @@ __all__ = [
     "lookup",
     "pair_reach",
     "plane_distances",
-    "plane_tolerance",
     "planes",
     "position",
+    "round_off",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -113,13 +113,17 @@ def planes(model: GeneralizedCylinder) -> Planes:
     return out
 
 
-def plane_tolerance(model: GeneralizedCylinder) -> float:
-    """Return the distance within which a point lies on a plane, [m] (cached)."""
-    cached = model._cache.get("plane_tolerance")
+def round_off(model: GeneralizedCylinder) -> float:
+    """Return the distance below which points differ by round-off only, [m] (cached).
+
+    :data:`PLANE_SLACK` of the size of the model's coordinates: a point this
+    near a plane lies on it, a start this near a path's first point starts it.
+    """
+    cached = model._cache.get("round_off")
     if isinstance(cached, float):
         return cached
     tol = PLANE_SLACK * max(float(np.abs(model.directrix).max()), 1.0)
-    model._cache["plane_tolerance"] = tol
+    model._cache["round_off"] = tol
     return tol
 
 

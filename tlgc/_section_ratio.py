@@ -39,9 +39,9 @@ from tlgc._section_planes import (
     dot_rows,
     pair_reach,
     plane_distances,
-    plane_tolerance,
     planes,
     position,
+    round_off,
 )
 from tlgc.cylinder import GeneralizedCylinder
 
@@ -370,13 +370,13 @@ def _any_pair_ratio(
 def lead_ratio(model: GeneralizedCylinder, x: FloatArray) -> FloatArray:
     """Ratio (m,) of points (m, 3) in the lead-in or lead-out, ``inf`` outside both.
 
-    As :func:`tlgc.contains`, a point within :func:`plane_tolerance` of the end
+    As :func:`tlgc.contains`, a point within :func:`round_off` of the end
     planes is on them: without a lead-in, a point on the first plane that
     round-off puts just behind it (where no pair holds it) has its ratio there.
     """
     out = np.full(len(x), np.inf)
     last = model.sections.n_sections - 1
-    tol = plane_tolerance(model)
+    tol = round_off(model)
     for index, depth, sign in ((0, model.lead[0], -1.0), (last, model.lead[1], 1.0)):
         local = (x - model.directrix[index]) @ model.frames[index]
         along = sign * local[:, 0]

@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from tlgc._section_planes import round_off
 from tlgc.containment import keep_inside
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
@@ -43,17 +44,6 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Length of the join as a multiple of the start's offset ``|d|``.
 FADE = 4.0
-# Offsets below this (relative to the model's coordinates) are round-off.
-_ROUND_OFF = 1e-12
-
-
-def _tolerance(model: GeneralizedCylinder) -> float:
-    cached = model._cache.get("round_off")
-    if isinstance(cached, float):
-        return cached
-    tol = _ROUND_OFF * max(float(np.abs(model.directrix).max()), 1.0)
-    model._cache["round_off"] = tol
-    return tol
 
 
 def start_band(model: GeneralizedCylinder) -> tuple[float, float]:
@@ -79,7 +69,7 @@ def check_depths(
         A start beyond the band with ``outside="raise"``.
     """
     lo, hi = start_band(model)
-    tol = _tolerance(model)
+    tol = round_off(model)
     t0 = model.frames[0, :, 0]
     depth = (starts - model.directrix[0]) @ t0
     bad = (depth < lo - tol) | (depth > hi + tol)
@@ -160,7 +150,7 @@ def _join(
     """
     offset = starts - paths[:, 0]
     size = np.linalg.norm(offset, axis=1)
-    moved = np.flatnonzero(size > _tolerance(model))
+    moved = np.flatnonzero(size > round_off(model))
     if len(moved) == 0:
         return paths, moved, np.zeros((0, 1)), np.zeros((0, 0))
     u = model.arc_length[: paths.shape[1]]

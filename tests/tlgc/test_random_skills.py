@@ -23,20 +23,41 @@ STRATEGIES = {
 }
 
 
-def random_skill(seed: int) -> tlgc.GeneralizedCylinder:
+def draw(
+    seed: int,
+    n_demos: tuple[int, int],
+    n_points: tuple[int, int],
+    spreads: tuple[float, ...],
+    *,
+    section: bool = True,
+    vary: bool = True,
+) -> tuple[list[np.ndarray], str]:
+    """Demonstrations of a seeded random skill, and its cross-section.
+
+    The draws, in order: kind, number of demos, samples, the cross-section (if
+    ``section``, else ``"spline"``), spread, then the demos (with varied lengths
+    if ``vary`` draws so).
+    """
     rng = np.random.default_rng(seed)
     kind = str(rng.choice(["reach", "arc", "helix", "lines"]))
-    n_demos, n_points = int(rng.integers(2, 7)), int(rng.integers(40, 400))
-    section = str(rng.choice(["circle", "ellipse", "spline"]))
-    spread = float(rng.choice([0.005, 0.05, 0.2]))
+    n, k = int(rng.integers(*n_demos)), int(rng.integers(*n_points))
+    kind_of_section = (
+        str(rng.choice(["circle", "ellipse", "spline"])) if section else "spline"
+    )
+    spread = float(rng.choice(spreads))
     demos = tlgc.data.synthetic_demos(
         kind,  # type: ignore[arg-type]
-        n_demos=n_demos,
-        n_points=n_points,
+        n_demos=n,
+        n_points=k,
         rng=rng,
         spread=spread,
-        vary_length=bool(rng.integers(2)),
+        vary_length=bool(rng.integers(2)) if vary else False,
     )
+    return demos, kind_of_section
+
+
+def random_skill(seed: int) -> tlgc.GeneralizedCylinder:
+    demos, section = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
     return tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
 
 
@@ -72,18 +93,7 @@ def test_every_reproduction_is_finite_starts_at_its_start_and_stays_inside(
 
 
 def obstacle_skill(seed: int) -> tlgc.GeneralizedCylinder:
-    rng = np.random.default_rng(seed)
-    kind = str(rng.choice(["reach", "arc", "helix", "lines"]))
-    n_demos, n_points = int(rng.integers(3, 7)), int(rng.integers(60, 300))
-    section = str(rng.choice(["circle", "ellipse", "spline"]))
-    spread = float(rng.choice([0.02, 0.05, 0.1]))
-    demos = tlgc.data.synthetic_demos(
-        kind,  # type: ignore[arg-type]
-        n_demos=n_demos,
-        n_points=n_points,
-        rng=rng,
-        spread=spread,
-    )
+    demos, section = draw(seed, (3, 7), (60, 300), (0.02, 0.05, 0.1), vary=False)
     return tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
 
 
@@ -119,22 +129,6 @@ def test_paths_around_an_obstacle_stay_inside_and_clear(seed: int) -> None:
         assert gap.min() >= -1e-9 * ball.radius, correspondence
 
 
-def random_demos(seed: int) -> list[np.ndarray]:
-    """The demonstrations of a random skill, its cross-section left to the caller."""
-    rng = np.random.default_rng(seed)
-    kind = str(rng.choice(["reach", "arc", "helix", "lines"]))
-    n_demos, n_points = int(rng.integers(2, 7)), int(rng.integers(40, 400))
-    spread = float(rng.choice([0.005, 0.05, 0.2]))
-    return tlgc.data.synthetic_demos(
-        kind,  # type: ignore[arg-type]
-        n_demos=n_demos,
-        n_points=n_points,
-        rng=rng,
-        spread=spread,
-        vary_length=bool(rng.integers(2)),
-    )
-
-
 @pytest.mark.parametrize(
     ("seed", "section"),
     [
@@ -151,7 +145,8 @@ def test_blends_stay_inside_where_the_demonstrations_do_not(
     # The sections are fitted to where the demos cross their planes: on these
     # (wide arcs, coarse or thin helices) some of the demos' own samples lie
     # outside. The blends next to them stayed outside too (seeds 102 to 178).
-    model = tlgc.encode(random_demos(seed), cross_section=section)  # type: ignore[arg-type]
+    demos, _ = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2), section=False)
+    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
     own = tlgc.contains(model, model.trimmed_demos.reshape(-1, 3))
     assert not own.all()
     rng = np.random.default_rng(seed + 1)
