@@ -136,26 +136,58 @@ def project_version() -> str:
         return "unknown"
 
 
+#: The signals that stop a process.
+STOP_SIGNALS: Final = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextmanager
+def stop_on_signals(event: threading.Event, received: list[str]) -> Iterator[None]:
+    """While inside, SIGINT and SIGTERM set ``event``; their names go to ``received``.
+
+    A handler that set the event itself could deadlock the process: the signal
+    can land while this (the main) thread holds the event's lock, inside
+    ``event.wait``, and the handler runs in this thread. So the handler only
+    notes the signal; the interpreter also writes its number to a wakeup pipe
+    (:func:`signal.set_wakeup_fd`), and a thread that reads the pipe sets the
+    event. Restores the old handlers on the way out. Must run in the main thread.
+    """
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        received.append(signal.Signals(signum).name)  # no lock: see above
+
+    read, write = os.pipe()
+    os.set_blocking(write, False)
+    old = {sig: signal.signal(sig, on_signal) for sig in STOP_SIGNALS}
+    old_fd = signal.set_wakeup_fd(write)
+
+    def watch() -> None:
+        stops = {int(sig) for sig in STOP_SIGNALS}
+        while chunk := os.read(read, 64):  # b"" once the pipe is closed
+            if stops & set(chunk):
+                event.set()
+
+    watcher = threading.Thread(target=watch, name="stop-signals", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        signal.set_wakeup_fd(old_fd)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        os.close(write)
+        watcher.join(1.0)
+        os.close(read)
+
+
 def wait_for_shutdown(stop: threading.Event | None = None) -> str:
     """Block until SIGINT or SIGTERM (or ``stop`` is set); return what ended it.
 
-    Installs handlers for both signals while it waits and restores the old ones.
-    Must run in the main thread.
+    The signals set the event from a thread (:func:`stop_on_signals`), never
+    from their handler. Must run in the main thread.
     """
     event = stop or threading.Event()
     received: list[str] = []
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        received.append(signal.Signals(signum).name)
-        event.set()
-
-    old = {
-        sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)
-    }
-    try:
-        while not event.wait(0.2):
+    with stop_on_signals(event, received):
+        while not event.wait(0.2) and not received:
             pass
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
     return received[0] if received else "stop"

@@ -27,7 +27,7 @@ from typing import IO
 from schemas import topics
 from schemas.system import ServiceStatus, StatusRequest
 from schemas.vocabulary import ROBOT_MODELS
-from services.common.health import alive, wait_alive
+from services.common.health import alive, stop_on_signals, wait_alive
 from services.common.settings import STACKS_SIGNAL, ServiceSettings
 from services.common.transport import (
     RequestError,
@@ -308,26 +308,19 @@ def run_up(system: System, out: IO[str]) -> int:
     """
     stop = threading.Event()
     received: list[str] = []
-
-    def on_signal(signum: int, _frame: object) -> None:
-        received.append(signal.Signals(signum).name)
-        stop.set()
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        system.start()
-        out.write(f"tlgc is up; clients connect to {system.endpoint}\n")
-        out.write(describe(system.statuses(), system) + "\n")
-        out.write("Ctrl-C or SIGTERM stops it.\n")
-        out.flush()
-        if supervise(system, out, stop) != 0:  # restarts crashed services
-            return 1
-        log.info("stopping (%s)", received[0] if received else "stop")
-        return 0
-    finally:
-        system.stop()
-        for s, handler in old.items():
-            signal.signal(s, handler)
+    with stop_on_signals(stop, received):
+        try:
+            system.start()
+            out.write(f"tlgc is up; clients connect to {system.endpoint}\n")
+            out.write(describe(system.statuses(), system) + "\n")
+            out.write("Ctrl-C or SIGTERM stops it.\n")
+            out.flush()
+            if supervise(system, out, stop) != 0:  # restarts crashed services
+                return 1
+            log.info("stopping (%s)", received[0] if received else "stop")
+            return 0
+        finally:
+            system.stop()
 
 
 def service_flags(
