@@ -151,46 +151,48 @@ def _triangulate(local: FloatArray, scale: float) -> StartHull:
         except QhullError:
             pass
         else:
-            ok = _proper(cells)
-            if ok.any():
-                return StartHull(
-                    local,
-                    "tetrahedra",
-                    np.asarray(cells.simplices[ok], dtype=np.intp),
-                    cells.transform[ok, :3],
-                    cells.transform[ok, 3],
-                    np.zeros(2),
-                    edges,
-                    _depth_facets(local, np.asarray(cells.convex_hull)),
-                    scale,
-                )
+            facets = _depth_facets(local, np.asarray(cells.convex_hull))
+            hull = _cells_hull(local, "tetrahedra", cells, edges, facets, scale)
+            if hull is not None:
+                return hull
     try:
         cells = Delaunay(q)
     except QhullError:
         return _segment(local, scale)
-    ok = _proper(cells)
-    if not ok.any():
-        return _segment(local, scale)
-    return StartHull(
-        local,
-        "triangles",
-        np.asarray(cells.simplices[ok], dtype=np.intp),
-        cells.transform[ok, :2],
-        cells.transform[ok, 2],
-        np.zeros(2),
-        edges,
-        none,
-        scale,
+    return _cells_hull(local, "triangles", cells, edges, none, scale) or _segment(
+        local, scale
     )
 
 
-def _proper(cells: Delaunay) -> npt.NDArray[np.bool_]:
-    """Return which cells (m,) are not flat (a flat one's transform is not-a-number).
+def _cells_hull(
+    local: FloatArray,
+    kind: str,
+    cells: Delaunay,
+    edges: IntArray,
+    facets: FloatArray,
+    scale: float,
+) -> StartHull | None:
+    """Return the :class:`StartHull` of a triangulation's cells that are not flat.
 
-    Near-coplanar starts can leave flat cells in the triangulation; the others
-    still cover the hull (the flat ones have no volume), so they are dropped.
+    Near-coplanar starts can leave flat cells, whose transform is not-a-number;
+    the others still cover the hull (the flat ones have no volume), so they are
+    dropped. None if every cell is flat.
     """
-    return np.asarray(np.isfinite(cells.transform).all(axis=(1, 2)))
+    d = cells.ndim
+    ok = np.isfinite(cells.transform).all(axis=(1, 2))
+    if not ok.any():
+        return None
+    return StartHull(
+        local,
+        kind,
+        np.asarray(cells.simplices[ok], dtype=np.intp),
+        cells.transform[ok, :d],
+        cells.transform[ok, d],
+        np.zeros(2),
+        edges,
+        facets,
+        scale,
+    )
 
 
 def _segment(local: FloatArray, scale: float) -> StartHull:

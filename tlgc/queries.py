@@ -25,7 +25,7 @@ from scipy.spatial import cKDTree
 
 from tlgc import _checks
 from tlgc._inputs import RNGLike, as_generator, as_point_batch
-from tlgc._section_planes import PLANE_SLACK, SLACK
+from tlgc._section_planes import SLACK, round_off
 from tlgc.cross_sections import boundary_points
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.exceptions import InvalidInput
@@ -189,7 +189,7 @@ def _contains_exact(
         return inside
     i = np.repeat(np.arange(len(found)), counts)
     owner = np.concatenate([np.asarray(hits, dtype=np.intp) for hits in found])
-    tol = PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
+    tol = round_off(model)
     inside[owner[_pairs_hold(model, pts[owner], i, tol)]] = True
     return inside
 
@@ -251,7 +251,7 @@ def contains_near(
     index = j
     w = _NEAR
     inside = _in_leads(model, points)
-    tol = PLANE_SLACK * max(float(np.abs(c).max()), 1.0)
+    tol = round_off(model)
     todo = np.flatnonzero(~inside)
     # The walk's own pair first: it holds most points, the others few.
     for shift in sorted(range(-w, w + 1), key=abs):
@@ -269,7 +269,7 @@ def _in_leads(model: GeneralizedCylinder, pts: FloatArray) -> npt.NDArray[np.boo
     """Whether each point (n, 3) lies in the lead-in or the lead-out prism."""
     inside = np.zeros(len(pts), dtype=bool)
     last = model.sections.n_sections - 1
-    tol = PLANE_SLACK * max(float(np.abs(model.directrix).max()), 1.0)
+    tol = round_off(model)
     for index, depth, sign in ((0, model.lead[0], -1.0), (last, model.lead[1], 1.0)):
         if depth <= 0.0:
             continue
