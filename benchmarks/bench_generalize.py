@@ -148,6 +148,15 @@ def timings() -> None:
             f"  generalize {kind:7s} tps, 5 landmarks, + reproduce 1: "
             f"{med:6.2f} / {low:6.2f}"
         )
+        # Two landmarks map by a similarity: the copy takes the model's blend
+        # factors (tlgc._similar), fitted once (in the warm-up call).
+        med, low = _times_ms(
+            lambda m=model, s=src, t=tgt: tlgc.reproduce(tlgc.generalize(m, s, t), t[0])
+        )
+        print(
+            f"  generalize {kind:7s} lte, 2 landmarks, + reproduce 1: "
+            f"{med:6.2f} / {low:6.2f}  (a similarity: the model's factors shared)"
+        )
         start = tlgc.sample_starts(model, 1, np.random.default_rng(1))[0]
         base = tlgc.reproduce(model, start)
         plain, plain_low = _times_ms(partial(tlgc.reproduce, model, start))

@@ -244,8 +244,9 @@ def landmark_rows(
     """Plan generalized to a moved landmark: new landmarks, then the same again.
 
     The box (the skill's end) moved 5 cm sideways. New landmarks generalize the
-    skill and prepare the generalized model's blend factors; the same landmarks
-    again reuse both (:mod:`services.reproduction.generalized`). The two kinds
+    skill (two landmarks: a similarity, so the generalized model shares the
+    skill's blend factors, :mod:`tlgc._similar`); the same landmarks again reuse
+    the generalized model (:mod:`services.reproduction.generalized`). The two kinds
     of request alternate, so the ratio compares calls of one run.
     """
     rows = []

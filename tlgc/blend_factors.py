@@ -66,7 +66,7 @@ from math import comb
 import numpy as np
 import numpy.typing as npt
 
-from tlgc import _section_planes, _section_ratio
+from tlgc import _section_planes, _section_ratio, _similar
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.fit import smoothing_half_width, upper_envelope
 
@@ -188,10 +188,19 @@ class Factors:
 
 
 def factors(model: GeneralizedCylinder) -> Factors:
-    """Return the :class:`Factors` of ``model`` (cached on it)."""
+    """Return the :class:`Factors` of ``model`` (cached on it).
+
+    A similar copy of a model (:mod:`tlgc._similar`: a skill generalized by a
+    similarity) takes its original's, computed there if need be.
+    """
     cached = model._cache.get("blend_factors")
     if isinstance(cached, Factors):
         return cached
+    source = _similar.original(model)
+    if source is not None:
+        # A similar copy: the same ratios, the same factors.
+        model._cache["blend_factors"] = shared = factors(source)
+        return shared
     demos = model.trimmed_demos
     n, k = demos.shape[:2]
     pull, squeeze = np.zeros(k), np.ones(k)

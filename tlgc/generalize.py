@@ -51,6 +51,7 @@ import numpy.typing as npt
 from scipy.linalg import solveh_banded
 
 from tlgc import _checks, frames
+from tlgc._similar import note_source
 from tlgc._tps import ThinPlateSpline, thin_plate_spline
 from tlgc._tps_sections import map_sections
 from tlgc.cross_sections import CrossSections
@@ -202,7 +203,7 @@ def _assemble(
         turn = np.einsum("kab,kcb->kac", world_R_frame[keep], model.frames)
         pad = (head, model.demos.shape[1] - head - model.n_points)
         tube = tube.turned(np.pad(turn, (pad, (0, 0), (0, 0)), mode="edge"))
-    return GeneralizedCylinder(
+    out = GeneralizedCylinder(
         directrix=kept,
         frames=np.array(world_R_frame[keep]),
         arc_length=frames.arc_length(kept),
@@ -213,6 +214,10 @@ def _assemble(
         options=options,
         orientations=tube,
     )
+    # Where the map is a similarity (one or two landmarks, or all moved
+    # rigidly), the copy shares the model's blend factors (tlgc._similar).
+    note_source(model, out)
+    return out
 
 
 def deform_model(

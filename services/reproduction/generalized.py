@@ -6,7 +6,10 @@ reproduction service generalizes once per skill (its decoded model), landmarks
 (the values, to the bit) and settings, and reproduces every such request from
 the same generalized model, which also keeps what its reproductions share (the
 demonstrations' start hull and blend factors, :func:`tlgc.correspondence.shrink`):
-on a spline skill that costs more than the generalization itself. Landmarks
+on a spline skill that costs more than the generalization itself, unless the
+landmarks moved the skill by a similarity (one or two landmarks, or all of
+them rigidly), where the generalized model shares the skill's blend factors
+(:mod:`tlgc._similar`). Landmarks
 that move, even by noise, are a new generalization (the oldest kept one is
 dropped); the model reproduced is the same either way, so every plan is the
 same as without the cache.
