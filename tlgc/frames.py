@@ -24,6 +24,8 @@ FloatArray = npt.NDArray[np.float64]
 # A chord or a tangent change this small relative to the curve's mean step is
 # treated as zero (a robot standing still, or a sampled straight line).
 _TINY = 1e-12
+# Relative slack of the tangent's window (a mean step of arc length each way).
+_WINDOW_SLACK = 1e-9
 
 
 def _columns(a: FloatArray) -> list[FloatArray]:
@@ -108,8 +110,12 @@ def _tangents(columns: list[FloatArray], steps: list[FloatArray]) -> list[FloatA
     u = _arc_length(steps)
     n = len(u)
     h = u[-1] / (n - 1)
-    ahead = np.minimum(np.searchsorted(u, u + h, side="left"), n - 1)
-    behind = np.maximum(np.searchsorted(u, u - h, side="right") - 1, 0)
+    # A sample within round-off of the window's edge is on it: on an evenly
+    # sampled curve the neighbours, whatever the last bits of u (else the window
+    # of one sample or two, and so the tangent, flipped with them).
+    reach = h * (1.0 - _WINDOW_SLACK)
+    ahead = np.minimum(np.searchsorted(u, u + reach, side="left"), n - 1)
+    behind = np.maximum(np.searchsorted(u, u - reach, side="right") - 1, 0)
     chords = [col.take(ahead) - col.take(behind) for col in columns]
     norms = np.sqrt(_dot(chords, chords))
     ok = norms > _TINY * max(u[-1], 1.0)

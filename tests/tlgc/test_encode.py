@@ -72,6 +72,20 @@ def test_frames_follow_the_tangent_without_twist() -> None:
     )
 
 
+def test_tangents_of_an_evenly_sampled_curve_are_central_differences() -> None:
+    # Equal chords (a helix at equal angles), each point moved by round-off:
+    # the window of a mean step of arc length ends on the neighbours.
+    s = np.linspace(0.0, 2.0 * np.pi, 120)
+    helix = np.stack((np.cos(s), np.sin(s), 0.3 * s), axis=1)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        noisy = helix * (1.0 + rng.normal(scale=1e-15, size=helix.shape))
+        t = frames.tangents(noisy)
+        central = noisy[2:] - noisy[:-2]
+        central /= np.linalg.norm(central, axis=1, keepdims=True)
+        np.testing.assert_allclose(t[1:-1], central, atol=1e-12)
+
+
 def test_frames_on_a_straight_line_are_constant() -> None:
     line = np.stack((np.linspace(0, 1, 50), np.zeros(50), np.zeros(50)), axis=1)
     f = frames.rotation_minimizing_frames(line)

@@ -44,7 +44,8 @@ def tangents(points: FloatArray) -> FloatArray:
     """Return unit tangents that stay defined where the curve almost stops."""
     u = arc_length(points)
     n = len(points)
-    h = u[-1] / (n - 1)
+    # A window of a mean step each way, its edge within round-off included.
+    h = u[-1] / (n - 1) * (1.0 - 1e-9)
     ahead = np.minimum(np.searchsorted(u, u + h, side="left"), n - 1)
     behind = np.maximum(np.searchsorted(u, u - h, side="right") - 1, 0)
     chords = points[ahead] - points[behind]

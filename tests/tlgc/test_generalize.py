@@ -84,6 +84,22 @@ def test_source_equal_to_target_is_the_identity(
 
 
 @pytest.mark.parametrize("method", METHODS)
+def test_the_identity_keeps_the_frames_of_an_evenly_sampled_skill(method: str) -> None:
+    # A helix sampled evenly along its length: every tangent's window ends on
+    # a neighbour to round-off, and the window once took one sample or two
+    # with the last bits of the arc length (the frames moved by 0.03 here).
+    demos = tlgc.data.synthetic_demos(
+        "helix", n_demos=3, n_points=150, rng=np.random.default_rng(0), spread=0.05
+    )
+    model = tlgc.encode(demos, cross_section="circle")
+    src = model.directrix[[0, 75, -1]]
+    out = tlgc.generalize(model, src, src, method=method)  # type: ignore[arg-type]
+    np.testing.assert_allclose(out.directrix, model.directrix, atol=1e-12)
+    np.testing.assert_allclose(out.frames, model.frames, atol=1e-9)
+    np.testing.assert_allclose(out.demos, model.demos, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("n_landmarks", [1, 2, 3, 4, 6])
 def test_landmarks_on_the_directrix_are_met(
     model: tlgc.GeneralizedCylinder, method: str, n_landmarks: int

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import tlgc
+from tlgc.similarity import similarity_from_landmarks
 
 STRATEGIES = {
     "fixed": {},
@@ -155,3 +156,52 @@ def test_blends_stay_inside_where_the_demonstrations_do_not(
     for strategy in ("fixed", "convergent", "divergent"):
         paths = np.asarray(tlgc.reproduce(model, starts, strategy=strategy))  # type: ignore[arg-type]
         assert tlgc.contains(model, paths[:, 1:].reshape(-1, 3)).all(), strategy
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_generalizing_by_a_similarity_commutes_with_reproducing(seed: int) -> None:
+    # Only the end moved (LTE), or three landmarks moved rigidly (TPS): the
+    # generalized skill is the similarity's image, and so is every path. The
+    # first draws found the frames of an evenly sampled skill moving by 0.03
+    # with the last bits of its arc length (seeds 8, 12, 16, 19).
+    model = random_skill(seed)
+    rng = np.random.default_rng(3000 + seed)
+    ends = model.directrix[[0, -1]]
+    three = model.directrix[[0, model.n_points // 2, -1]]
+    angle = rng.uniform(-np.pi, np.pi)
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    moves = (
+        (
+            "lte",
+            ends,
+            ends + np.r_[np.zeros(3), rng.normal(0.0, 0.05, 3)].reshape(2, 3),
+        ),
+        ("tps", three, three @ turn.T + rng.normal(0.0, 0.3, 3)),
+    )
+    firsts = model.trimmed_demos[:, 0]
+    starts = np.concatenate(
+        (
+            rng.dirichlet(np.full(model.n_demos, 0.5), size=6) @ firsts,
+            tlgc.sample_starts(model, 6, rng),
+        )
+    )
+    for method, source, target in moves:
+        moved = tlgc.generalize(model, source, target, method=method)  # type: ignore[arg-type]
+        sim = similarity_from_landmarks(model.directrix, moved.directrix)
+        np.testing.assert_allclose(moved.frames, sim.rotation @ model.frames, atol=1e-9)
+        for strategy in ("fixed", "convergent"):
+            for correspondence in tlgc.CORRESPONDENCES:
+                want = tlgc.reproduce(
+                    model, starts, strategy=strategy, correspondence=correspondence
+                )
+                got = tlgc.reproduce(
+                    moved,
+                    sim.apply(starts),
+                    strategy=strategy,
+                    correspondence=correspondence,
+                )
+                what = f"{method}, {strategy}, {correspondence}"
+                np.testing.assert_allclose(
+                    got, sim.apply(np.asarray(want)), rtol=0, atol=1e-9, err_msg=what
+                )
