@@ -37,7 +37,7 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
 # Boundary samples per circle or ellipse.
-_RING = 12
+_RING = 16
 # Spline samples (vertices and middles) per block of sections, about a dozen
 # arrays of this length live at once: fewer blocks spend less in numpy's call
 # overhead, larger ones outgrow what the allocator keeps between calls (fresh

@@ -52,21 +52,22 @@ leaves (:func:`_folds_checked`). The tests check other weights with
 
 The cylinder is fitted to the demonstrations' crossings of the section planes,
 not to their samples, so a demonstration's own sample can lie outside (where
-it bends sharply between two planes, or the sections fold): every such sample
-joins the fitted ones (:func:`_demo_samples_outside`), whose squeeze draws it,
-and the blends next to it, in.
+it bends sharply between two planes, or the sections fold), or so near the
+boundary that the blends next to it leave: every such sample joins the fitted
+ones (:func:`_demo_samples_near_the_boundary`), whose probe points are held
+within the margin, and whose squeeze draws a sample outside, and the blends
+next to it, in.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import combinations_with_replacement
-from math import comb
 
 import numpy as np
 import numpy.typing as npt
 
 from tlgc import _section_planes, _section_ratio, _similar
+from tlgc._probes import check_weights, concentration, probe_weights
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.fit import smoothing_half_width, upper_envelope
 
@@ -87,13 +88,6 @@ IntArray = npt.NDArray[np.intp]
 MARGIN = 0.03
 #: Samples between two whose probe points are computed.
 STRIDE = 4
-# At most this many grid weights: the grid is as fine as that allows.
-_MAX_GRID = 40
-# Fractions of the way from a vertex towards each other vertex, and towards the
-# others' mean, of the probe weights next to the vertices; and towards each
-# other vertex, of those along the edges.
-_NEAR = (0.05, 0.12)
-_EDGE = (0.2, 0.3, 0.4)
 # Rows whose coarse probe points all have ratios below 1 - _SCREEN are not
 # tested further.
 _SCREEN = 0.1
@@ -105,70 +99,6 @@ _ROUNDS = 4
 _CHECKS = 8
 _STEP = 0.02
 _LEVELS = 1.0 - _STEP * np.arange(1, round(1.0 / _STEP) + 1)
-
-
-def concentration(weights: FloatArray) -> FloatArray:
-    """``lambda(w) = (|w|^2 - 1/n) / (1 - 1/n)`` of weights (..., n), in [0, 1].
-
-    1 at a demonstration, 0 at the mean (and 1 for a single demonstration).
-    """
-    n = weights.shape[-1]
-    if n < 2:
-        return np.ones(weights.shape[:-1])
-    square = np.einsum("...j,...j->...", weights, weights)
-    out = (square - 1.0 / n) / (1.0 - 1.0 / n)
-    return np.asarray(np.clip(out, 0.0, 1.0), dtype=np.float64)
-
-
-def probe_weights(n: int) -> tuple[FloatArray, int]:
-    """Return the probe weights (m, n) of the module notes and how many are coarse.
-
-    First the coarse ones, which screen every sampled row: the pairs' midpoints
-    and ``(1 - f) e_j + f e_k`` for every ``j != k`` at the largest ``f`` of
-    :data:`_NEAR`. Then the grid ``{m / res : sum m = res}`` on the simplex
-    (``res`` the finest, up to 6, that keeps at most :data:`_MAX_GRID` points)
-    without its vertices and centre (a demonstration, and the mean, where
-    ``v = 0``), ``(1 - f) e_j + f e_k`` and ``(1 - f) e_j + f (1 - e_j) /
-    (n - 1)`` for every ``j != k`` and ``f`` in :data:`_NEAR`, and ``(1 - f)
-    e_j + f e_k`` for ``f`` in :data:`_EDGE` (a blend of two demonstrations
-    crosses a spline section's concave stretch between their crossings: with
-    only the grid there, blends between its points left by up to 1.4 %).
-    """
-    if n < 2:
-        return np.zeros((0, max(n, 1))), 0
-    eye = np.eye(n)
-    coarse = [0.5 * (eye[j] + eye[k]) for j in range(n) for k in range(j + 1, n)]
-    if n == 2:
-        coarse = []  # the midpoint is the mean
-    f = _NEAR[-1]
-    coarse += [
-        (1 - f) * eye[j] + f * eye[k] for j in range(n) for k in range(n) if k != j
-    ]
-    res = 2
-    for r in range(6, 1, -1):
-        if comb(r + n - 1, n - 1) - n <= _MAX_GRID:
-            res = r
-            break
-    rows = []
-    for combo in combinations_with_replacement(range(n), res):
-        counts = np.bincount(combo, minlength=n)
-        if counts.max() < res and counts.min() * n != res:
-            rows.append(counts / res)
-    for f in _NEAR:
-        for j in range(n):
-            rows.append((1.0 - f) * eye[j] + f * (1.0 - eye[j]) / (n - 1))
-            rows.extend((1.0 - f) * eye[j] + f * eye[k] for k in range(n) if k != j)
-    for f in _EDGE:
-        for j in range(n):
-            rows.extend((1.0 - f) * eye[j] + f * eye[k] for k in range(n) if k != j)
-    seen = {tuple(np.round(w, 12)) for w in coarse}
-    rest = []
-    for w in rows:
-        key = tuple(np.round(w, 12))
-        if key not in seen:
-            seen.add(key)
-            rest.append(w)
-    return np.asarray(coarse + rest, dtype=np.float64), len(coarse)
 
 
 @dataclass(frozen=True)
@@ -206,11 +136,11 @@ def factors(model: GeneralizedCylinder) -> Factors:
     pull, squeeze = np.zeros(k), np.ones(k)
     probes, n_coarse = probe_weights(n)
     if len(probes):
-        outside = _demo_samples_outside(model)
-        rows = np.union1d(np.append(np.arange(0, k, STRIDE), k - 1), outside)
+        near, outside = _demo_samples_near_the_boundary(model)
+        rows = np.union1d(np.append(np.arange(0, k, STRIDE), k - 1), near)
         fit = _Fit(model, probes, rows, n_coarse, np.isin(rows, outside))
         pull, squeeze = _fitted(fit, fit.pulls(), k)
-        squeeze = _folds_checked(model, probes, n_coarse, pull, squeeze)
+        squeeze = _folds_checked(model, check_weights(n), n_coarse, pull, squeeze)
     for arr in (pull, squeeze):
         arr.setflags(write=False)
     out = Factors(pull, squeeze)
@@ -242,24 +172,34 @@ def _fitted(fit: _Fit, asked: FloatArray, k: int) -> tuple[FloatArray, FloatArra
     return pull, squeeze
 
 
-def _demo_samples_outside(model: GeneralizedCylinder) -> IntArray:
-    """Return the samples (m,) where a demonstration's own sample lies outside.
+def _demo_samples_near_the_boundary(
+    model: GeneralizedCylinder,
+) -> tuple[IntArray, IntArray]:
+    """Return the samples where a demonstration's own sample is near the boundary.
 
-    The cylinder is fitted to the demonstrations' crossings of the section
-    planes, not to their samples: where a demonstration bends sharply between
-    two planes, or the sections fold, some of its samples lie outside. These
-    samples join the fitted ones, which squeeze them in. Most samples are held
-    by the pair the walk found for them (:func:`demo_pairs`), which is cheap.
+    ``(near, outside)``: the samples (m,) where one has a ratio above
+    ``1 - MARGIN / 2``, and those (m',) where one lies outside (above 1). The
+    cylinder is fitted to the demonstrations' crossings of the section planes,
+    not to their samples: where a demonstration bends sharply between two
+    planes, or the sections fold, some of its samples lie outside, or so near
+    the boundary that the blends next to them leave (the margin that covers
+    the samples between the fitted ones is not there). These samples join the
+    fitted ones: their probe points are held within the margin, and the
+    squeeze draws a demonstration that lies outside in.
     """
     demos = model.trimmed_demos
     n, k = demos.shape[:2]
-    pts = demos.reshape(-1, 3)
-    hint = demo_pairs(model).ravel()
-    out = ~_section_ratio.held(model, pts, hint)
-    ask = np.flatnonzero(out)
+    pts, pairs = demos.reshape(-1, 3), demo_pairs(model).ravel()
+    # The ratio in the pair the walk found is at least the smallest one
+    # (tlgc._section_ratio.ratios), which only the samples above the bound ask.
+    planes = _section_planes.planes(model)
+    r = _section_ratio.pair_ratio(model, planes, np.ascontiguousarray(pts.T), pairs)
+    ask = np.flatnonzero(r > 1.0 - MARGIN / 2)
     if len(ask):
-        out[ask] = _section_ratio.ratios(model, pts[ask], hint[ask]) > 1.0
-    return np.flatnonzero(out.reshape(n, k).any(axis=0))
+        r[ask] = _section_ratio.ratios(model, pts[ask], pairs[ask])
+    r = r.reshape(n, k)
+    near = np.flatnonzero((r > 1.0 - MARGIN / 2).any(axis=0))
+    return near, np.flatnonzero((r > 1.0).any(axis=0))
 
 
 def _folds_checked(
@@ -274,12 +214,14 @@ def _folds_checked(
     Where a squeeze is needed the cylinder folds (module notes), and there it
     can change faster than the margin covers between the fitted samples (a
     helix of three demonstrations 20 cm apart left by 0.8 % two samples after
-    the last fitted one). So every sample of ``squeeze < 1`` is checked: where a
-    probe point or demonstration lies outside (ratio above 1), the sample is
-    squeezed further (:meth:`_Fit.squeeze`) and the squeeze smoothed again as
-    the fit's (:func:`tlgc.fit.upper_envelope` of ``1 - s``: never less
-    shrink), which can squeeze a neighbour, checked in turn. Where none lies
-    outside, ``squeeze`` is returned as it is.
+    the last fitted one), and between the probe weights faster than the margin
+    covers there (:func:`check_weights`). So every sample of ``squeeze < 1`` is
+    checked at ``probes`` (the check weights) as the fit checks its rows: where
+    a probe point or demonstration is not within ``1 - MARGIN / 2``, the sample
+    is squeezed further (:meth:`_Fit.squeeze`) and the squeeze smoothed again
+    as the fit's (:func:`tlgc.fit.upper_envelope` of ``1 - s``: never less
+    shrink), which can squeeze a neighbour, checked in turn. Where all are
+    within it, ``squeeze`` is returned as it is.
     """
     width = smoothing_half_width(len(squeeze))
     for _ in range(_CHECKS):
@@ -289,7 +231,7 @@ def _folds_checked(
         fit = _Fit(model, probes, cols, n_coarse)
         p, s = pull[cols], squeeze[cols]
         r = fit.ratios(fit.scale(p, s), np.arange(len(cols)))
-        bad = np.flatnonzero((r > 1.0).any(axis=0))
+        bad = np.flatnonzero((r > 1.0 - MARGIN / 2).any(axis=0))
         if len(bad) == 0:
             break
         short = 1.0 - squeeze

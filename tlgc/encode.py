@@ -36,9 +36,30 @@ from tlgc.orientation import fit_tube
 FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_MARGIN = 0.05
-# Default floor of a section's half-width, as a fraction of the demonstrations'
-# bounding-box diagonal.
+# Default floor of a section's half-width, as a fraction of the diagonal of the
+# demonstrations' bounding box along their principal axes.
 DEFAULT_MIN_THICKNESS_FRACTION = 1e-3
+# A spread whose anisotropy is below this fraction of it has no axis.
+_ISOTROPIC = 1e-9
+# Sections between two whose spread sets the frames' turn (spread_turn).
+_TURN_STRIDE = 4
+
+
+def default_min_thickness(demos: FloatArray) -> float:
+    """Return the default ``min_thickness`` of demonstrations (n_demos, n, 3), [m].
+
+    :data:`DEFAULT_MIN_THICKNESS_FRACTION` of the diagonal of their bounding box
+    along their principal axes, so that it does not depend on the world frame
+    (along the world's axes, a rotated copy of the same demonstrations got a
+    floor up to a tenth different, and sections where it holds differed).
+    """
+    # Coordinates as rows: reductions along axis 0 of (n, 3) are slow.
+    rows = np.ascontiguousarray(demos.reshape(-1, 3).T)
+    rows -= rows.mean(axis=1, keepdims=True)
+    _, axes = np.linalg.eigh(rows @ rows.T)
+    along = axes.T @ rows
+    extent = along.max(axis=1) - along.min(axis=1)
+    return DEFAULT_MIN_THICKNESS_FRACTION * float(np.linalg.norm(extent))
 
 
 def encode(
@@ -89,8 +110,9 @@ def encode(
         Relative enlargement of every section about the directrix (``paper``
         profile), so that the demonstrations stay inside between sample planes.
     min_thickness : float, optional
-        Smallest half-width of a section, [m]; default 1e-3 of the
-        demonstrations' bounding-box diagonal. Sections of planar or collinear
+        Smallest half-width of a section, [m]; default 1e-3 of the diagonal of
+        the demonstrations' bounding box along their principal axes
+        (:func:`default_min_thickness`). Sections of planar or collinear
         demonstrations get this thickness instead of degenerating.
 
     Returns
@@ -127,10 +149,7 @@ def encode(
     aligned, aligned_q = align.align_poses(raw, turns, n_points, method, stamps)  # type: ignore[arg-type]
     del turns  # before the sections' temporaries
     if min_thickness is None:
-        # Column by column: a reduction along axis 0 of (n, 3) is slow.
-        flat = aligned.reshape(-1, 3)
-        extent = np.array([flat[:, k].max() - flat[:, k].min() for k in range(3)])
-        min_thickness = DEFAULT_MIN_THICKNESS_FRACTION * float(np.linalg.norm(extent))
+        min_thickness = default_min_thickness(aligned)
     min_thickness = _checks.check_scalar(
         min_thickness, "min_thickness", low=0.0, low_open=True
     )
@@ -185,6 +204,47 @@ def as_demo_orientations(orientations: Any, lengths: Sequence[int]) -> list[Floa
     return out
 
 
+def spread_turn(local: FloatArray) -> float:
+    """Return the turn about the tangents that puts the normals along the spread.
+
+    A rotation-minimising frame is fixed up to one turn about the tangents,
+    which :func:`tlgc.frames.rotation_minimizing_frames` takes from the world's
+    axes: a rotated copy of the same demonstrations got frames turned another
+    way, and the spline sections, sampled at fixed angles of their frames, came
+    out another shape (a reproduction moved by up to 16 % of the demos' spread).
+    The turn returned puts the normals along the principal axis of the
+    sections' second moments (:func:`tlgc.fit.second_moments`), summed along
+    the skill (every :data:`_TURN_STRIDE`-th section) in the frames the points
+    are given in (which differ from the turned ones by the same angle
+    everywhere): where the demonstrations spread most, a direction that turns
+    with them. Its sign is free (a half turn
+    keeps every section's shape: their sampling angles come in opposite
+    pairs). 0 where the spread has no axis (isotropic).
+
+    Parameters
+    ----------
+    local : array, shape (n_points, m, 2)
+        The sections' effective points in rotation-minimising frames, before any
+        trim (the trim drops samples after the frames are made).
+    """
+    # Every few sections are plenty for one direction along the whole skill.
+    moment = fit.second_moments(local[::_TURN_STRIDE]).sum(axis=0)
+    spread = moment[0, 0] + moment[1, 1]
+    stretch = np.hypot(moment[0, 0] - moment[1, 1], 2.0 * moment[0, 1])
+    if not stretch > _ISOTROPIC * spread:
+        return 0.0
+    return float(0.5 * np.arctan2(2.0 * moment[0, 1], moment[0, 0] - moment[1, 1]))
+
+
+def _turn_local(local: FloatArray, angle: float) -> FloatArray:
+    """Local coordinates (n, m, 2) in frames turned by ``angle`` (frames.turned)."""
+    if angle == 0.0:
+        return local
+    c, s = np.cos(angle), np.sin(angle)
+    x, y = local[..., 0], local[..., 1]
+    return np.stack((c * x + s * y, c * y - s * x), axis=-1)
+
+
 def encode_aligned(
     aligned: FloatArray,
     *,
@@ -209,18 +269,20 @@ def encode_aligned(
         the model (not copied).
     """
     directrix = aligned.mean(axis=0)
-    world_R_frame = frames.rotation_minimizing_frames(directrix)
+    carried = frames.rotation_minimizing_frames(directrix)
     head, tail = trim
     keep = slice(head, len(directrix) - tail)
-    # The orientations first: their temporaries then come and go while less of
-    # the sections' is alive (a lower peak, so fewer pages faulted in anew).
+    points = crossings.section_points(aligned, directrix, carried[:, :, 0])
+    local = crossings.local_coordinates(points, directrix, carried)
+    turn = spread_turn(local)
+    world_R_frame = frames.turned(carried, turn)
+    if cross_section != "circle":  # a circle's radius does not turn
+        local = _turn_local(local, turn)
     tube = (
         None
         if orientations is None
         else fit_tube(orientations, world_R_frame, keep, margin=margin)
     )
-    points = crossings.section_points(aligned, directrix, world_R_frame[:, :, 0])
-    local = crossings.local_coordinates(points, directrix, world_R_frame)
     sections: CrossSections
     if cross_section == "circle":
         sections = fit.fit_circles(local, min_thickness)

@@ -95,16 +95,43 @@ def fit_circles(local: FloatArray, min_thickness: float) -> CircleSections:
     return CircleSections(np.maximum(radii, min_thickness))
 
 
+def second_moments(local: FloatArray) -> FloatArray:
+    """Second moments (n, 2, 2) of each section's distinct points about its origin.
+
+    The mean of ``l l^T`` over a row's points, each counted once: a row with
+    fewer crossings than the widest repeats its first point
+    (:func:`tlgc.crossings.section_points`), and counted, the copies would
+    weigh the first demonstration's crossing more (so the moments would depend
+    on the demonstrations' order).
+    """
+    x, y = local[..., 0], local[..., 1]
+    x0, y0 = x[:, 0], y[:, 0]
+    xx, xy, yy, count = x0 * x0, x0 * y0, y0 * y0, np.ones(len(local))
+    # Column by column (reductions over a few points are slow); the copies of
+    # the first point are the only exact repeats of it.
+    for j in range(1, local.shape[1]):
+        xj, yj = x[:, j], y[:, j]
+        new = (xj != x0) | (yj != y0)
+        xx += np.where(new, xj * xj, 0.0)
+        xy += np.where(new, xj * yj, 0.0)
+        yy += np.where(new, yj * yj, 0.0)
+        count += new
+    moment = np.stack((np.stack((xx, xy), 1), np.stack((xy, yy), 1)), 1)
+    return np.asarray(moment / count[:, None, None], dtype=np.float64)
+
+
 def fit_ellipses(local: FloatArray, min_thickness: float) -> EllipseSections:
     """Ellipses centred on the directrix that enclose every effective point.
 
     The axes are the principal axes of the second moment of the effective points
-    about the directrix; both semi-axes are then scaled by the smallest factor
-    that encloses every point. The minor axis is at least :func:`thickness`.
+    about the directrix (:func:`second_moments`: each distinct point counted
+    once; the repeats that pad a row drew the axes towards the first
+    demonstration on ``reaching1``, whose demos cross some planes up to seven
+    times); both semi-axes are then scaled by the smallest factor that encloses
+    every point. The minor axis is at least :func:`thickness`.
     """
     floor = thickness(local, min_thickness)
-    moment = np.einsum("imd,ime->ide", local, local) / local.shape[1]
-    evals, evecs = np.linalg.eigh(moment)  # ascending
+    evals, evecs = np.linalg.eigh(second_moments(local))  # ascending
     major = evecs[:, :, 1]
     angle = np.arctan2(major[:, 1], major[:, 0])
     s1 = np.maximum(np.sqrt(np.maximum(evals[:, 1], 0.0)), floor)

@@ -238,3 +238,45 @@ def rotation_minimizing_frames(
         out[:, k, 1] = cos * u[k] + sin * w[k]
         out[:, k, 2] = cos * w[k] - sin * u[k]
     return out
+
+
+def turned(world_R_frame: FloatArray, angle: float) -> FloatArray:
+    """Return frames turned about their tangents by ``angle`` [rad].
+
+    The normal becomes ``cos(angle) n + sin(angle) b``: a point's local
+    coordinates ``(x, y)`` become ``(c x + s y, -s x + c y)``. Rotation-
+    minimising frames stay rotation-minimising.
+    """
+    if angle == 0.0:
+        return world_R_frame
+    c, s = np.cos(angle), np.sin(angle)
+    out = world_R_frame.copy()
+    out[:, :, 1] = c * world_R_frame[:, :, 1] + s * world_R_frame[:, :, 2]
+    out[:, :, 2] = -s * world_R_frame[:, :, 1] + c * world_R_frame[:, :, 2]
+    return out
+
+
+def turned_to(world_R_frame: FloatArray, index: int, normal: FloatArray) -> FloatArray:
+    """Return frames turned about their tangents so frame ``index`` has ``normal``.
+
+    Every frame turns by the same angle (:func:`turned`); ``normal``'s component
+    along the tangent is ignored, and a ``normal`` along the tangent leaves the
+    frames as they are.
+
+    Parameters
+    ----------
+    world_R_frame : array, shape (n_points, 3, 3)
+        Columns ``(t, n, b)``.
+    index : int
+        The frame whose normal is set.
+    normal : array, shape (3,)
+
+    Returns
+    -------
+    array, shape (n_points, 3, 3)
+    """
+    t, n, b = (world_R_frame[index, :, k] for k in range(3))
+    v = normal - np.dot(normal, t) * t
+    if np.linalg.norm(v) <= 1e-9 * np.linalg.norm(normal):
+        return world_R_frame
+    return turned(world_R_frame, float(np.arctan2(np.dot(v, b), np.dot(v, n))))

@@ -166,17 +166,7 @@ def untrimmed_directrix(model: GeneralizedCylinder) -> tuple[FloatArray, int, bo
 
 def _frames_like(points: FloatArray, head: int, normal: FloatArray) -> FloatArray:
     """RMF of ``points`` turned about the tangents so frame ``head`` has ``normal``."""
-    rmf = frames.rotation_minimizing_frames(points)
-    t, n, b = rmf[head, :, 0], rmf[head, :, 1], rmf[head, :, 2]
-    v = normal - np.dot(normal, t) * t
-    if np.linalg.norm(v) <= 1e-9 * np.linalg.norm(normal):
-        return rmf
-    phi = np.arctan2(np.dot(v, b), np.dot(v, n))
-    c, s = np.cos(phi), np.sin(phi)
-    out = rmf.copy()
-    out[:, :, 1] = c * rmf[:, :, 1] + s * rmf[:, :, 2]
-    out[:, :, 2] = -s * rmf[:, :, 1] + c * rmf[:, :, 2]
-    return out
+    return frames.turned_to(frames.rotation_minimizing_frames(points), head, normal)
 
 
 def _assemble(

@@ -130,7 +130,9 @@ def ratios(
     if plan is None:
         return np.repeat(eta0[:, None], model.n_points, axis=1)
     final, factor = plan
-    eta = final[:, None] + (eta0 - final)[:, None] * factor
+    # eq. 10 as a blend of its ends: eta0 exactly where the factor is 1 (an
+    # adaptive strategy that does not decay is the fixed one, to the bit).
+    eta = eta0[:, None] * factor + final[:, None] * (1.0 - factor)
     eta[:, 0] = eta0
     return np.asarray(eta, dtype=np.float64)
 

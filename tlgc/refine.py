@@ -32,8 +32,8 @@ from tlgc.corrections import (
 from tlgc.cylinder import GeneralizedCylinder
 from tlgc.encode import (
     DEFAULT_MARGIN,
-    DEFAULT_MIN_THICKNESS_FRACTION,
     as_demo_orientations,
+    default_min_thickness,
     encode_aligned,
 )
 from tlgc.exceptions import InvalidInput
@@ -106,10 +106,7 @@ def _reencode(
     )
     thickness = options.pop("min_thickness", None)
     if thickness is None:
-        flat = demos.reshape(-1, 3)
-        thickness = DEFAULT_MIN_THICKNESS_FRACTION * float(
-            np.linalg.norm(flat.max(axis=0) - flat.min(axis=0))
-        )
+        thickness = default_min_thickness(demos)
     return encode_aligned(
         demos,
         cross_section=model.sections.kind,  # type: ignore[arg-type]

@@ -133,11 +133,11 @@ def test_paths_around_an_obstacle_stay_inside_and_clear(seed: int) -> None:
 @pytest.mark.parametrize(
     ("seed", "section"),
     [
+        (78, "ellipse"),
         (95, "circle"),
         (102, "ellipse"),
         (102, "spline"),
         (164, "ellipse"),
-        (178, "ellipse"),
     ],
 )
 def test_blends_stay_inside_where_the_demonstrations_do_not(
@@ -145,7 +145,8 @@ def test_blends_stay_inside_where_the_demonstrations_do_not(
 ) -> None:
     # The sections are fitted to where the demos cross their planes: on these
     # (wide arcs, coarse or thin helices) some of the demos' own samples lie
-    # outside. The blends next to them stayed outside too (seeds 102 to 178).
+    # outside. The blends next to them stayed outside too (seeds 102 to 178, as
+    # they were drawn then), or left next to one just inside (102, ellipse).
     demos, _ = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2), section=False)
     model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
     own = tlgc.contains(model, model.trimmed_demos.reshape(-1, 3))
@@ -205,3 +206,75 @@ def test_generalizing_by_a_similarity_commutes_with_reproducing(seed: int) -> No
                 np.testing.assert_allclose(
                     got, sim.apply(np.asarray(want)), rtol=0, atol=1e-9, err_msg=what
                 )
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_the_order_of_the_demonstrations_does_not_matter(seed: int) -> None:
+    # A demo that crosses a plane more than once gives its row more points,
+    # and the other rows repeat their first point: the ellipses' moments
+    # counted the copies, so the first demo drew the axes (seed 21: 12 %).
+    demos, _ = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
+    order = np.random.default_rng(4000 + seed).permutation(len(demos))
+    theta = np.linspace(-np.pi, np.pi, 16, endpoint=False)
+    for section in ("circle", "ellipse", "spline"):
+        model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+        other = tlgc.encode([demos[i] for i in order], cross_section=section)  # type: ignore[arg-type]
+        np.testing.assert_allclose(other.directrix, model.directrix, atol=1e-12)
+        np.testing.assert_allclose(
+            other.sections.radius_grid(theta),
+            model.sections.radius_grid(theta),
+            rtol=1e-9,
+            err_msg=section,
+        )
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_a_similar_copy_of_the_demonstrations_learns_the_similar_skill(
+    seed: int,
+) -> None:
+    # The world's frame is the user's choice: a rotated, moved and scaled copy
+    # of the demonstrations learns the image of the skill. The frames' turn
+    # once came from the world's axes (the spline sections' sampling angles
+    # with it) and the floor of the sections from the world-aligned bounding
+    # box: a reproduction moved by up to 16 % of the demos' spread (seed 28).
+    # The paper's reproduction is the image to round-off; the demos' blend
+    # factors are a fit whose discrete steps (levels of the squeeze, rows that
+    # pass or fail) round-off can tip, so theirs is the image to 1e-3 of the
+    # spread (seed 24: 5e-5).
+    demos, section = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
+    rng = np.random.default_rng(5000 + seed)
+    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    turn *= np.sign(np.linalg.det(turn))
+    scale, shift = float(rng.choice([0.5, 1.0, 3.0])), rng.normal(0.0, 1.0, 3)
+
+    def image(x: np.ndarray) -> np.ndarray:
+        return np.asarray(scale * np.asarray(x) @ turn.T + shift)
+
+    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+    copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
+    firsts = model.trimmed_demos[:, 0]
+    spread = scale * float(np.ptp(firsts, axis=0).max())
+    starts = np.concatenate(
+        (
+            rng.dirichlet(np.full(model.n_demos, 0.5), size=6) @ firsts,
+            tlgc.sample_starts(model, 6, rng),
+        )
+    )
+    for correspondence in tlgc.CORRESPONDENCES:
+        for strategy in ("fixed", "convergent"):
+            want = image(
+                tlgc.reproduce(
+                    model, starts, strategy=strategy, correspondence=correspondence
+                )
+            )
+            got = tlgc.reproduce(
+                copy, image(starts), strategy=strategy, correspondence=correspondence
+            )
+            tol = 1e-9 * scale if correspondence == "polar" else 1e-3 * spread
+            np.testing.assert_allclose(
+                got,
+                want,
+                rtol=0,
+                atol=tol,
+                err_msg=f"{section}, {correspondence}, {strategy}",
+            )

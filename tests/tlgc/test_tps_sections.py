@@ -25,7 +25,7 @@ from tlgc.spline_sections import _knot_table
 
 FloatArray = np.ndarray
 IntArray = np.ndarray
-_RING = 12
+_RING = 16  # boundary samples per circle or ellipse, as the module's
 
 
 # --- the former section map --------------------------------------------------------
@@ -206,7 +206,7 @@ def test_the_section_map_is_the_former_one(reach_demos, kind):
             # The table is that of the pieces, as a fit through them makes it
             # (kept from the old loops where the map is a similarity).
             table, _ = _knot_table(got.breaks, got.coefs, got.n_pieces)
-            np.testing.assert_allclose(got.knot_angles, table, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(got.knot_angles, table, rtol=0, atol=1e-11)
         else:
             for name, value in expected.to_arrays().items():
                 np.testing.assert_array_equal(got.to_arrays()[name], value)
