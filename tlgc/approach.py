@@ -115,9 +115,12 @@ def join_inside(
         # A sample past its own row's fade (sigma_i = 0) is the path's own: -1,
         # nothing to ask. (v_i = u_i does not tell: a start on the first plane,
         # z = 0, off the path's first point is joined sideways, sigma_i r.)
+        # A sample taken behind the first plane (v < 0, the lead-in) asks the
+        # first pair, then the lead-in (tlgc._section_ratio.held); -1 there
+        # once passed it as known inside (reaching1, splines: out by 12 %).
         rows, v = moved[part], v[part, 2:]
         u = model.arc_length[: paths.shape[1]]
-        pairs = np.searchsorted(u, v, side="right") - 1
+        pairs = np.maximum(np.searchsorted(u, v, side="right") - 1, 0)
         pairs[sigma[part, 1:] == 0.0] = -1
         keep_inside(model, paths, v.shape[1] + 1, pairs, rows)
     return paths

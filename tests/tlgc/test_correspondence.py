@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 from conftest import needs_paper_data
@@ -509,10 +511,17 @@ def test_paper_starts_over_the_first_section_stay_inside_and_start_there(
     # Starts inside the first section but outside the demos' start hull: none
     # is moved (on alpha, the hull's nearest point to some lies outside the
     # section, which once clamped them), and no path leaves the cylinder.
+    # On reaching1 with splines, two starts in the hull's shadow joined a
+    # blend that starts 4 cm behind the plane: the join's samples taken in the
+    # lead-in were passed as known inside, and left by up to 12 %.
     name, demos, trim = paper_set
     for kind in ("circle", "ellipse", "spline"):
         model = tlgc.encode(demos, cross_section=kind, trim=trim)
-        starts = tlgc.sample_starts(model, 40, np.random.default_rng(0))
+        # The benchmark's starts (benchmarks/compare/targets.py), and 40 more.
+        seeds = ((40, 0), (60, zlib.crc32(name.encode()) + 1))
+        starts = np.concatenate(
+            [tlgc.sample_starts(model, n, np.random.default_rng(s)) for n, s in seeds]
+        )
         for strategy in ("fixed", "convergent"):
             paths = reproduce(model, starts, strategy=strategy)
             np.testing.assert_allclose(paths[:, 0], starts, atol=1e-12)
