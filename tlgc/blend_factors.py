@@ -23,13 +23,12 @@ between the demonstrations' crossings; a bend folds the sections):
 
 On most samples ``p_i = 0`` and ``s_i = 1``; the factor is smooth in ``w``.
 
-Both are fitted on *probe weights* (:func:`probe_weights`: a grid on the
-simplex without its vertices and centre, weights next to each vertex, and
-weights along each edge) at
-every :data:`STRIDE`-th sample, where the coarse ones find a probe point near
-the boundary. A probe point of ratio ``r > 1 - MARGIN / 2``
-(:func:`tlgc._section_ratio.ratios`, the membership ratio of
-:func:`tlgc.contains`) asks to be brought to ``(1 - MARGIN) / r`` of its
+Both are fitted on *probe weights* (:func:`tlgc._probes.probe_weights`: a
+grid on the simplex without its vertices and centre, weights next to each
+vertex, and weights along each edge) at every :data:`STRIDE`-th sample, where
+the coarse ones find a probe point near the boundary. A probe point of ratio
+``r > 1 - MARGIN / 2`` (:func:`tlgc._section_ratio.ratios`, the membership
+ratio of :func:`tlgc.contains`) asks to be brought to ``(1 - MARGIN) / r`` of its
 offset, which the radial scaling about ``c_i`` nearly gives, and the pull is
 raised until every shrunk probe point is within ``1 - MARGIN / 2`` (a few
 rounds). Where a row is pulled, the blends next to a demonstration sweep the
@@ -46,8 +45,9 @@ samples that still fail (a few times: a squeeze that holds a sample need not
 hold its neighbour at a value between theirs, the ratio need not grow with the
 offset). The margin covers the weights between the probe weights and the
 samples between the strides, except where the cylinder folds: every squeezed
-sample is checked after the fit, and squeezed further where a probe point
-leaves (:func:`_folds_checked`). The tests check other weights with
+sample is checked after the fit at denser weights next to the demonstrations
+(:func:`tlgc._probes.check_weights`), and squeezed further where one is not
+within the margin (:func:`_folds_checked`). The tests check other weights with
 :func:`tlgc.contains`.
 
 The cylinder is fitted to the demonstrations' crossings of the section planes,

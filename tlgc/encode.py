@@ -217,9 +217,9 @@ def spread_turn(local: FloatArray) -> float:
     the skill (every :data:`_TURN_STRIDE`-th section) in the frames the points
     are given in (which differ from the turned ones by the same angle
     everywhere): where the demonstrations spread most, a direction that turns
-    with them. Its sign is free (a half turn
-    keeps every section's shape: their sampling angles come in opposite
-    pairs). 0 where the spread has no axis (isotropic).
+    with them. Its sign is free (a half turn keeps every section's shape: their
+    sampling angles come in opposite pairs). 0 where the spread has no axis
+    (isotropic).
 
     Parameters
     ----------

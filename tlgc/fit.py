@@ -111,11 +111,11 @@ def second_moments(local: FloatArray) -> FloatArray:
     # the first point are the only exact repeats of it.
     for j in range(1, local.shape[1]):
         xj, yj = x[:, j], y[:, j]
-        new = (xj != x0) | (yj != y0)
-        xx += np.where(new, xj * xj, 0.0)
-        xy += np.where(new, xj * yj, 0.0)
-        yy += np.where(new, yj * yj, 0.0)
-        count += new
+        distinct = (xj != x0) | (yj != y0)
+        xx += np.where(distinct, xj * xj, 0.0)
+        xy += np.where(distinct, xj * yj, 0.0)
+        yy += np.where(distinct, yj * yj, 0.0)
+        count += distinct
     moment = np.stack((np.stack((xx, xy), 1), np.stack((xy, yy), 1)), 1)
     return np.asarray(moment / count[:, None, None], dtype=np.float64)
 
