@@ -349,7 +349,9 @@ def _deform_one(
     # end (the span of an end tangent, see tlgc.frames.tangents), stay put: the
     # first and last frames, hence the start and the goal, do not move.
     u = frames.arc_length(full)
-    reach_u = 3.0 * u[-1] / (len(full) - 1)
+    # Within round-off of three steps is within them (an evenly sampled skill
+    # once pinned one more sample or not with the last bits of u).
+    reach_u = 3.0 * u[-1] / (len(full) - 1) * (1.0 + _SLACK)
     pinned = np.flatnonzero((u <= u[head] + reach_u) | (u >= u[head + k - 1] - reach_u))
     pinned = np.union1d(pinned, np.r_[: head + 2, head + k - 2 : len(full)])
     ends = (pinned >= head) & (pinned < head + k)

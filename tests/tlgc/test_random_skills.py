@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import tlgc
+from tlgc.obstacles import AVOIDANCE
 from tlgc.similarity import similarity_from_landmarks
 
 STRATEGIES = {
@@ -263,8 +264,10 @@ def test_a_similar_copy_of_the_demonstrations_learns_the_similar_skill(
     for correspondence in tlgc.CORRESPONDENCES:
         for strategy in ("fixed", "convergent"):
             want = image(
-                tlgc.reproduce(
-                    model, starts, strategy=strategy, correspondence=correspondence
+                np.asarray(
+                    tlgc.reproduce(
+                        model, starts, strategy=strategy, correspondence=correspondence
+                    )
                 )
             )
             got = tlgc.reproduce(
@@ -277,4 +280,60 @@ def test_a_similar_copy_of_the_demonstrations_learns_the_similar_skill(
                 rtol=0,
                 atol=tol,
                 err_msg=f"{section}, {correspondence}, {strategy}",
+            )
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_similar_copy_avoids_the_similar_obstacle_the_same_way(seed: int) -> None:
+    # Both methods commute with a similarity of the skill and its obstacle.
+    # Method II pinned the samples within three mean steps of the ends: on an
+    # evenly sampled skill the last bits of the arc length pinned one more or
+    # not, and a moved copy bent another way (seed 28: by 0.7 % of the spread).
+    demos, section = draw(seed, (3, 7), (60, 300), (0.02, 0.05, 0.1), vary=False)
+    rng = np.random.default_rng(7000 + seed)
+    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    turn *= np.sign(np.linalg.det(turn))
+    scale, shift = float(rng.choice([0.5, 1.0, 3.0])), rng.normal(0.0, 1.0, 3)
+
+    def image(x: np.ndarray) -> np.ndarray:
+        return np.asarray(scale * np.asarray(x) @ turn.T + shift)
+
+    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+    copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
+    mid = model.n_points // 2
+    radius = 0.3 * float(model.sections.radius_at(np.array([mid]), np.zeros(1))[0])
+    centre = model.directrix[mid] + 0.3 * radius * model.frames[mid, :, 1]
+    ball = tlgc.Sphere(centre, radius)
+    moved = tlgc.Sphere(image(centre[None])[0], scale * radius)
+    starts = rng.dirichlet(np.ones(model.n_demos), size=4) @ model.trimmed_demos[:, 0]
+    for correspondence in tlgc.CORRESPONDENCES:
+        for avoidance in AVOIDANCE:
+            paths: list[np.ndarray | None] = []
+            for skill, obstacle, where, clearance in (
+                (model, ball, starts, 0.002),
+                (copy, moved, image(starts), 0.002 * scale),
+            ):
+                try:
+                    paths.append(
+                        np.asarray(
+                            tlgc.reproduce(
+                                skill,
+                                where,
+                                obstacles=[obstacle],
+                                avoidance=avoidance,
+                                correspondence=correspondence,
+                                clearance=clearance,
+                            )
+                        )
+                    )
+                except tlgc.NoFeasibleReproduction:
+                    paths.append(None)
+            what = f"{section}, {correspondence}, {avoidance}"
+            if paths[0] is None or paths[1] is None:
+                # Refused for one, refused for the other.
+                assert paths[0] is None, what
+                assert paths[1] is None, what
+                continue
+            np.testing.assert_allclose(
+                paths[1], image(paths[0]), rtol=0, atol=1e-9 * scale, err_msg=what
             )
