@@ -21,6 +21,10 @@ __all__ = ["cover", "samples"]
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
+# Relative room left past the farthest lead sample an end section is widened to
+# hold (far above round-off, far below any tolerance of the fit).
+_CLEAR = 1e-6
+
 
 def samples(
     demos: FloatArray, directrix: FloatArray, world_R_frame: FloatArray
@@ -61,9 +65,10 @@ def cover(
 
     ``points``: the lead-in and lead-out samples (m, 3) found outside the
     cylinder. Where one's projection on the first (last) plane has a ratio
-    ``r > 1`` there, that section is scaled by the largest such ``r`` and its
-    neighbours by a share falling linearly to 1 over ``half_width`` samples (so
-    the sections still change smoothly). None where nothing needs it.
+    ``r > 1`` there, that section is scaled by the largest such ``r`` (and
+    :data:`_CLEAR` more) and its neighbours by a share falling linearly to 1
+    over ``half_width`` samples (so the sections still change smoothly). None
+    where nothing needs it.
     """
     n = sections.n_sections
     out = np.ones(n)
@@ -78,6 +83,10 @@ def cover(
         )
         need = float((np.hypot(local[:, 0], local[:, 1]) / rho).max())
         if need > 1.0:
+            # A little past the sample: held exactly, its ratio was 1 up to
+            # round-off, and the demos' blend factors (which squeeze a demo
+            # sample outside) tipped one way or the other with the world's frame.
+            need *= 1.0 + _CLEAR
             share = np.clip(1.0 - np.abs(steps - index) / (half_width + 1), 0.0, 1.0)
             out = np.maximum(out, 1.0 + (need - 1.0) * share)
     return out if (out > 1.0).any() else None

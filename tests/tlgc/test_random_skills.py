@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 import tlgc
 from tlgc.obstacles import AVOIDANCE
@@ -238,10 +239,8 @@ def test_a_similar_copy_of_the_demonstrations_learns_the_similar_skill(
     # once came from the world's axes (the spline sections' sampling angles
     # with it) and the floor of the sections from the world-aligned bounding
     # box: a reproduction moved by up to 16 % of the demos' spread (seed 28).
-    # The paper's reproduction is the image to round-off; the demos' blend
-    # factors are a fit whose discrete steps (levels of the squeeze, rows that
-    # pass or fail) round-off can tip, so theirs is the image to 1e-3 of the
-    # spread (seed 24: 5e-5).
+    # And an end section widened to hold a lead sample held it at ratio 1 to
+    # round-off, so the demos' blend factors squeezed it in or not (seed 24).
     demos, section = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
     rng = np.random.default_rng(5000 + seed)
     turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
@@ -254,7 +253,6 @@ def test_a_similar_copy_of_the_demonstrations_learns_the_similar_skill(
     model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
     copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
     firsts = model.trimmed_demos[:, 0]
-    spread = scale * float(np.ptp(firsts, axis=0).max())
     starts = np.concatenate(
         (
             rng.dirichlet(np.full(model.n_demos, 0.5), size=6) @ firsts,
@@ -273,12 +271,11 @@ def test_a_similar_copy_of_the_demonstrations_learns_the_similar_skill(
             got = tlgc.reproduce(
                 copy, image(starts), strategy=strategy, correspondence=correspondence
             )
-            tol = 1e-9 * scale if correspondence == "polar" else 1e-3 * spread
             np.testing.assert_allclose(
                 got,
                 want,
                 rtol=0,
-                atol=tol,
+                atol=1e-9 * scale,
                 err_msg=f"{section}, {correspondence}, {strategy}",
             )
 
@@ -337,3 +334,51 @@ def test_a_similar_copy_avoids_the_similar_obstacle_the_same_way(seed: int) -> N
             np.testing.assert_allclose(
                 paths[1], image(paths[0]), rtol=0, atol=1e-9 * scale, err_msg=what
             )
+
+
+@pytest.mark.parametrize("kind", ["pour", "pick"])
+@pytest.mark.parametrize("seed", range(5))
+def test_a_turned_copy_of_pose_demonstrations_learns_the_turned_skill(
+    kind: str, seed: int
+) -> None:
+    # Poses too: positions moved, turned and scaled, orientations turned
+    # (pick, seed 4: the demos' squeeze once tipped, 0.7 % of the spread).
+    positions, orientations = tlgc.data.synthetic_poses(kind, rng=seed)  # type: ignore[arg-type]
+    rng = np.random.default_rng(100 + seed)
+    turn = Rotation.random(random_state=seed)
+    scale, shift = float(rng.choice([0.5, 1.0, 2.0])), rng.normal(0.0, 1.0, 3)
+
+    def image(x: np.ndarray) -> np.ndarray:
+        return np.asarray(scale * np.asarray(x) @ turn.as_matrix().T + shift)
+
+    def turned(q: np.ndarray) -> np.ndarray:
+        return np.asarray((turn * Rotation.from_quat(q)).as_quat())
+
+    for section in ("circle", "ellipse", "spline"):
+        model = tlgc.encode(positions, orientations=orientations, cross_section=section)  # type: ignore[arg-type]
+        copy = tlgc.encode(
+            [image(p) for p in positions],
+            orientations=[turned(q) for q in orientations],
+            cross_section=section,  # type: ignore[arg-type]
+        )
+        for strategy in ("fixed", "convergent"):
+            want = tlgc.reproduce(
+                model,
+                positions[1][0],
+                start_orientation=orientations[1][0],
+                strategy=strategy,  # type: ignore[arg-type]
+            )
+            got = tlgc.reproduce(
+                copy,
+                image(positions[1][0][None])[0],
+                start_orientation=turned(orientations[1][0]),
+                strategy=strategy,  # type: ignore[arg-type]
+            )
+            assert isinstance(want, tlgc.Poses)
+            assert isinstance(got, tlgc.Poses)
+            what = f"{section}, {strategy}"
+            np.testing.assert_allclose(
+                got.positions, image(want.positions), rtol=0, atol=1e-9, err_msg=what
+            )
+            dots = np.einsum("ij,ij->i", got.orientations, turned(want.orientations))
+            np.testing.assert_allclose(np.abs(dots), 1.0, atol=1e-12, err_msg=what)

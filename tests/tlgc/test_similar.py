@@ -40,10 +40,10 @@ def _moves(model: tlgc.GeneralizedCylinder) -> list[tuple[np.ndarray, np.ndarray
 def test_a_similar_copy_reproduces_the_image_of_the_originals_paths(
     reach_model: tlgc.GeneralizedCylinder, method: tlgc.Method
 ) -> None:
-    # A fresh fit on the copy need not give the same factors: a demonstration
-    # sample on the boundary (ratio 1 to round-off) can tip a squeeze by one
-    # level either way. Shared factors make generalizing by a similarity
-    # commute with reproducing, to round-off.
+    # Shared factors make generalizing by a similarity commute with
+    # reproducing, to round-off, whatever a fresh fit on the copy would tip
+    # (an end section widened to hold a lead sample once held it at ratio 1
+    # to round-off, and the squeeze took it in or not).
     model = reach_model
     firsts = model.trimmed_demos[:, 0]
     rng = np.random.default_rng(3)
