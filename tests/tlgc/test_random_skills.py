@@ -382,3 +382,53 @@ def test_a_turned_copy_of_pose_demonstrations_learns_the_turned_skill(
             )
             dots = np.einsum("ij,ij->i", got.orientations, turned(want.orientations))
             np.testing.assert_allclose(np.abs(dots), 1.0, atol=1e-12, err_msg=what)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_generalizing_a_similar_copy_gives_the_similar_skill(seed: int) -> None:
+    # Four landmarks, three of them moved: the map bends the skill (LTE and
+    # TPS), and a moved, turned and scaled copy of the skill and its landmarks
+    # bends the same way.
+    demos, section = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
+    rng = np.random.default_rng(9500 + seed)
+    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    turn *= np.sign(np.linalg.det(turn))
+    scale, shift = float(rng.choice([0.5, 1.0, 3.0])), rng.normal(0.0, 1.0, 3)
+
+    def image(x: np.ndarray) -> np.ndarray:
+        return np.asarray(scale * np.asarray(x) @ turn.T + shift)
+
+    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+    copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
+    k = model.n_points
+    source = model.directrix[[0, k // 3, 2 * k // 3, k - 1]]
+    spread = float(np.ptp(model.trimmed_demos[:, 0], axis=0).max())
+    target = (
+        source
+        + rng.normal(0.0, 0.2 * spread, source.shape)
+        * np.array([0.0, 1.0, 1.0, 1.0])[:, None]
+    )
+    start = model.trimmed_demos[:, 0].mean(axis=0)
+    for method in ("lte", "tps"):
+        try:
+            moved = tlgc.generalize(model, source, target, method=method)  # type: ignore[arg-type]
+        except tlgc.InvalidInput:
+            # A TPS map that folds the cylinder is refused; so is its copy.
+            with pytest.raises(tlgc.InvalidInput, match="folds"):
+                tlgc.generalize(copy, image(source), image(target), method=method)  # type: ignore[arg-type]
+            continue
+        moved_copy = tlgc.generalize(copy, image(source), image(target), method=method)  # type: ignore[arg-type]
+        for correspondence in tlgc.CORRESPONDENCES:
+            want = image(
+                np.asarray(tlgc.reproduce(moved, start, correspondence=correspondence))
+            )
+            got = tlgc.reproduce(
+                moved_copy, image(start[None])[0], correspondence=correspondence
+            )
+            np.testing.assert_allclose(
+                got,
+                want,
+                rtol=0,
+                atol=1e-8 * scale * spread,
+                err_msg=f"{section}, {method}, {correspondence}",
+            )
