@@ -10,6 +10,9 @@ its sideways join left unchecked (seeds 7 and 10).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TypeAlias
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -62,6 +65,29 @@ def draw(
 def random_skill(seed: int) -> tlgc.GeneralizedCylinder:
     demos, section = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
     return tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+
+
+Image: TypeAlias = Callable[[np.ndarray], np.ndarray]
+
+
+def similar_pair(
+    demos: list[np.ndarray], section: str, rng: np.random.Generator
+) -> tuple[tlgc.GeneralizedCylinder, tlgc.GeneralizedCylinder, Image, float]:
+    """A skill, the skill learnt from a similar copy of its demos, the map, its scale.
+
+    The similarity ``x -> s R x + t`` is drawn from ``rng``: a random rotation,
+    a scale of 0.5, 1 or 3, a shift of about a metre.
+    """
+    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    turn *= np.sign(np.linalg.det(turn))
+    scale, shift = float(rng.choice([0.5, 1.0, 3.0])), rng.normal(0.0, 1.0, 3)
+
+    def image(x: np.ndarray) -> np.ndarray:
+        return np.asarray(scale * np.asarray(x) @ turn.T + shift)
+
+    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
+    copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
+    return model, copy, image, scale
 
 
 @pytest.mark.parametrize("seed", range(100))
@@ -243,15 +269,7 @@ def test_a_similar_copy_of_the_demonstrations_learns_the_similar_skill(
     # round-off, so the demos' blend factors squeezed it in or not (seed 24).
     demos, section = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
     rng = np.random.default_rng(5000 + seed)
-    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    turn *= np.sign(np.linalg.det(turn))
-    scale, shift = float(rng.choice([0.5, 1.0, 3.0])), rng.normal(0.0, 1.0, 3)
-
-    def image(x: np.ndarray) -> np.ndarray:
-        return np.asarray(scale * np.asarray(x) @ turn.T + shift)
-
-    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
-    copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
+    model, copy, image, scale = similar_pair(demos, section, rng)
     firsts = model.trimmed_demos[:, 0]
     starts = np.concatenate(
         (
@@ -288,15 +306,7 @@ def test_a_similar_copy_avoids_the_similar_obstacle_the_same_way(seed: int) -> N
     # not, and a moved copy bent another way (seed 28: by 0.7 % of the spread).
     demos, section = draw(seed, (3, 7), (60, 300), (0.02, 0.05, 0.1), vary=False)
     rng = np.random.default_rng(7000 + seed)
-    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    turn *= np.sign(np.linalg.det(turn))
-    scale, shift = float(rng.choice([0.5, 1.0, 3.0])), rng.normal(0.0, 1.0, 3)
-
-    def image(x: np.ndarray) -> np.ndarray:
-        return np.asarray(scale * np.asarray(x) @ turn.T + shift)
-
-    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
-    copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
+    model, copy, image, scale = similar_pair(demos, section, rng)
     mid = model.n_points // 2
     radius = 0.3 * float(model.sections.radius_at(np.array([mid]), np.zeros(1))[0])
     centre = model.directrix[mid] + 0.3 * radius * model.frames[mid, :, 1]
@@ -391,15 +401,7 @@ def test_generalizing_a_similar_copy_gives_the_similar_skill(seed: int) -> None:
     # bends the same way.
     demos, section = draw(seed, (2, 7), (40, 400), (0.005, 0.05, 0.2))
     rng = np.random.default_rng(9500 + seed)
-    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    turn *= np.sign(np.linalg.det(turn))
-    scale, shift = float(rng.choice([0.5, 1.0, 3.0])), rng.normal(0.0, 1.0, 3)
-
-    def image(x: np.ndarray) -> np.ndarray:
-        return np.asarray(scale * np.asarray(x) @ turn.T + shift)
-
-    model = tlgc.encode(demos, cross_section=section)  # type: ignore[arg-type]
-    copy = tlgc.encode([image(d) for d in demos], cross_section=section)  # type: ignore[arg-type]
+    model, copy, image, scale = similar_pair(demos, section, rng)
     k = model.n_points
     source = model.directrix[[0, k // 3, 2 * k // 3, k - 1]]
     spread = float(np.ptp(model.trimmed_demos[:, 0], axis=0).max())
